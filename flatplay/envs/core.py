@@ -127,3 +127,16 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
+
+
+def unique_states(core: EnvCore, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct states of a batch ``[N, D]`` by ``core.key`` (ARCHITECTURE data flow: identical
+    states are scored once).
+
+    Returns ``(first [U], inverse [N], keys [N])``: ``states[first]`` are the distinct states in key
+    order, ``states[first][inverse]`` equals ``states`` state for state, and ``keys`` are the keys of
+    every state (to look a state up in a cache). Free play and the model comparison both use this.
+    """
+    keys = core.key(np.asarray(states, dtype=np.float64))
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1), keys
