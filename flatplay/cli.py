@@ -16,11 +16,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "score": ("flatplay.commands.score", "score images with a reward model: distribution, entropy, top class"),
     "register": ("flatplay.registration", "register an image on the ShapeGridWorld grid (A.1.1)"),
     "plan": ("plan.cli", "free play with iCEM and a semantic reward into a run directory"),
-    "compare": ("plan.compare", "compare reward models: noise, false/true-positive entropy, class preference"),
+    "compare": ("plan.compare.cli", "compare reward models: noise, false/true-positive entropy, class preference"),
     "train": ("train.cli", "train a reward model with Lightning (configs/train/*.yaml; fit, validate)"),
     "export": ("train.export", "export a training checkpoint to the portable .safetensors format"),
     "gallery": ("flatplay.commands.gallery", "draw the Tangram figure library into one labelled image"),
     "demo": ("plan.demo", "free play on ShapeGridWorld with builtin:digits (< 3 min on 2 CPUs)"),
+    "view": ("plan.viewer.cli", "a static site over runs, seeds, sweeps and comparisons (grid, step slider)"),
+    "sweep": ("plan.sweep.cli", "a grid or random sweep of free-play runs, local worker processes or Ray"),
 }
 
 

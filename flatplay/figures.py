@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +32,6 @@ def _library() -> dict[str, Any]:
 def figure_names() -> list[str]:
     """Names of all figures in the library, in file order."""
     return list(_library())
-
-
-def figure_description(name: str) -> str:
-    return _entry(name).get("description", "")
 
 
 def _entry(name: str) -> dict[str, Any]:
@@ -60,3 +57,20 @@ def figure_state(name: str, core=None) -> np.ndarray:
     if core is not None:
         state[28] = core.movable[0]
     return state
+
+
+def augment_figure(state: np.ndarray, rng: np.random.Generator, max_shift: float, max_rotation: float) -> np.ndarray:
+    """A whole-figure augmentation of a Tangram state ``[30]``: every pivot is rotated by one small
+    angle drawn from ``[-max_rotation, max_rotation]`` (units of pi, about the figure's mean pivot)
+    and shifted by one offset drawn from ``[-max_shift, max_shift]^2``; every piece's angle turns
+    with it, so the figure stays rigid (and overlap-free)."""
+    out = np.array(state, dtype=np.float64)
+    pieces = out[:28].reshape(7, 4)
+    theta = rng.uniform(-max_rotation, max_rotation)
+    c, s = math.cos(math.pi * theta), math.sin(math.pi * theta)
+    centre = pieces[:, :2].mean(axis=0)
+    rel = pieces[:, :2] - centre
+    pieces[:, :2] = centre + rel @ np.array([[c, s], [-s, c]]) + rng.uniform(-max_shift, max_shift, size=2)
+    pieces[:, 2] += theta
+    out[:28] = pieces.reshape(-1)
+    return out

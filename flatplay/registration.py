@@ -12,6 +12,7 @@ it draws cells exactly as the environment renders them.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 from typing import Any
@@ -19,7 +20,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from flatplay.atomic import atomic_path, write_npz
+from flatplay.envs.shapegrid import ShapeGridCore, ShapeGridParams
 from flatplay.errors import ConfigError, FlatplayError
+from flatplay.images import read_image
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,8 +40,6 @@ class Registration:
 
     def params(self, **overrides: Any):
         """:class:`ShapeGridParams` whose initial arrangement is this registration (n_pixels = n)."""
-        from flatplay.envs.shapegrid import ShapeGridParams
-
         fields = dict(width=self.width, height=self.height, n_pixels=len(self.cells),
                       initial_cells=tuple(map(tuple, self.cells.tolist())),
                       initial_values=tuple(self.values.tolist()))
@@ -74,7 +76,7 @@ def register(image: Any, *, width: int = 28, height: int = 28, threshold_ratio: 
     if not grey or skeletonize:  # Table A.3 mode "1": a binary image
         canvas = (canvas > 0.5).astype(np.float64)
     if skeletonize:
-        from skimage.morphology import skeletonize as _skeleton
+        from skimage.morphology import skeletonize as _skeleton  # 0.35 s to import: only when asked for
 
         canvas = _skeleton(canvas > 0).astype(np.float64)
     score = _disk_correlation(canvas, width, height, size)
@@ -98,8 +100,6 @@ def to_image(cells: Any, params: Any = None, *, values: np.ndarray | None = None
     drawn by :meth:`ShapeGridCore.render_cells` with ``params`` (a ShapeGridParams or a dict;
     default: the registration's grid with the other defaults). A Registration's grey values are
     drawn when ``params.color`` is on."""
-    from flatplay.envs.shapegrid import ShapeGridCore, ShapeGridParams
-
     if isinstance(cells, Registration):
         if params is None:
             params = {"width": cells.width, "height": cells.height}
@@ -140,18 +140,12 @@ def _disk_correlation(canvas: np.ndarray, width: int, height: int, size: int) ->
 def _read_grey(image: Any) -> np.ndarray:
     """float64 [h, w] in [0, 1] from a path or an array (channels averaged, alpha dropped).
 
-    uint8 and uint16 images are divided by their type's maximum; other images (bool, int, float)
-    with values above 1 (e.g. scikit-learn's digits, 0..16) by their maximum.
+    Files are read by :func:`flatplay.images.read_image` (RGB; alpha composited on white, 16-bit
+    scaled by 65535). Arrays: uint8 and uint16 images are divided by their type's maximum; other
+    images (bool, int, float) with values above 1 (e.g. scikit-learn's digits, 0..16) by their maximum.
     """
     if isinstance(image, (str, os.PathLike)):
-        path = os.fspath(image)
-        if not os.path.isfile(path):
-            raise FlatplayError(f"registration: image file {path!r} does not exist")
-        data = cv2.imread(path, cv2.IMREAD_UNCHANGED)
-        if data is None:
-            raise FlatplayError(f"registration: image file {path!r} could not be read as an image")
-        if data.ndim == 3:
-            data = data[..., :3][..., ::-1]  # BGR(A) -> RGB (the average does not care, but be honest)
+        data = read_image(image, "rgb", what="registration")
     else:
         data = np.asarray(image)
     if data.ndim == 3 and data.shape[-1] in (1, 3, 4):
@@ -179,10 +173,6 @@ def _positive_int(name: str, value: Any) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``flatplay register IMAGE``: register an image to the grid and write the grid's render
     (``--out PNG``) and/or its cells (``--npz``: ``cells``, ``values``)."""
-    import argparse
-
-    from flatplay.atomic import atomic_path, write_npz
-
     parser = argparse.ArgumentParser(prog="flatplay register", description=main.__doc__.split("\n")[0])
     parser.add_argument("image", help="image file (white strokes on black unless --invert)")
     parser.add_argument("--width", type=int, default=28)

@@ -1,4 +1,4 @@
-"""``flatplay plan`` and ``flatplay demo``: free play from a config into run directories.
+"""``flatplay plan``: free play from a config into run directories.
 
 ``flatplay plan --config FILE [--section.key VALUE ...] [--seeds 0-9] [--out DIR] [--resume]
 [--print_config]`` reads the plan config (:mod:`plan.config`) with jsonargparse, refuses a bad
@@ -6,16 +6,30 @@ config or a scorer that does not fit the environment before the first step, and 
 per seed with a progress bar (current reward, top class, evaluations per second). With several
 seeds each goes to ``DIR/seed_K`` and ``DIR`` gets ``aggregate.png`` / ``aggregate.json``.
 
-``flatplay demo`` lives in :mod:`plan.demo`.
+From code: ``main(argv) -> int`` with the same arguments; ``on_start(run_dir)``,
+``on_step(record, state)`` and ``on_end(run_dir)`` hooks (lists of callables, e.g. experiment tracking)
+are passed to every episode (:class:`plan.freeplay.FreePlay`). ``flatplay demo`` lives in
+:mod:`plan.demo`.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterable
+
+from jsonargparse import ActionConfigFile, ArgumentParser, Namespace
+from tqdm import tqdm
 
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError
+from plan.config import EnvConfig, PlanConfig, PlannerConfig, RewardConfig, RunConfig, from_dict, validate
+from plan.freeplay import FreePlay, build
+from plan.plots import plot_aggregate
+from plan.rundir import STEPS, RunDir, read_steps
+
+SECTIONS = ("env", "reward", "planner", "run")
 
 
 def parse_seeds(text: str | None) -> list[int] | None:
@@ -38,11 +52,7 @@ def parse_seeds(text: str | None) -> list[int] | None:
     return seeds
 
 
-def make_parser():
-    from jsonargparse import ActionConfigFile, ArgumentParser
-
-    from plan.config import EnvConfig, PlannerConfig, RewardConfig, RunConfig
-
+def make_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="flatplay plan", exit_on_error=False,
                             description="Free play with iCEM and a semantic reward (Sections 2.4, 3.5).")
     parser.add_argument("--config", action=ActionConfigFile, help="plan YAML (configs/plan/*.yaml)")
@@ -56,31 +66,30 @@ def make_parser():
     return parser
 
 
-def parse(argv: list[str]):
-    """Parse ``flatplay plan`` arguments into (PlanConfig, namespace); one-line errors."""
-    from plan.config import from_dict, validate
+class _Exit(Exception):
+    """--help / --print_config asked the parser to exit with this code."""
 
+    def __init__(self, code: int):
+        self.code = code
+
+
+def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
+    """Parse ``flatplay plan`` arguments into (PlanConfig, namespace); one-line errors."""
     parser = make_parser()
     try:
         ns = parser.parse_args(argv)
     except SystemExit as e:  # --help / --print_config exit here
         raise _Exit(int(e.code or 0)) from None
-    except Exception as e:  # jsonargparse ArgumentError and friends: keep the first line
+    except argparse.ArgumentError as e:  # what jsonargparse raises for a bad value, key or file
         raise ConfigError(_first_line(e)) from None
-    plain = {k: _plain(ns[k]) for k in ("env", "reward", "planner", "run")}
     try:
-        cfg = from_dict(plain)
-    except (TypeError, ValueError) as e:
-        if isinstance(e, FlatplayError):
-            raise
+        cfg = from_dict({k: _plain(ns[k]) for k in SECTIONS})
+    except FlatplayError:
+        raise
+    except (TypeError, ValueError) as e:  # a value of the wrong kind reaching a dataclass check
         raise ConfigError(_first_line(e)) from None
     validate(cfg)
     return cfg, ns
-
-
-class _Exit(Exception):
-    def __init__(self, code: int):
-        self.code = code
 
 
 def _first_line(e: Exception) -> str:
@@ -91,16 +100,16 @@ def _first_line(e: Exception) -> str:
 
 def _plain(obj: Any) -> Any:
     """jsonargparse Namespaces and dataclasses -> plain dicts."""
-    import dataclasses
-
     if dataclasses.is_dataclass(obj):
         return dataclasses.asdict(obj)
-    if hasattr(obj, "as_dict"):
+    if isinstance(obj, Namespace):
         return obj.as_dict()
     return obj
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, on_start: Iterable[Callable[[Path], None]] = (),
+         on_step: Iterable[Callable[[dict[str, Any], Any], None]] = (),
+         on_end: Iterable[Callable[[Path], None]] = ()) -> int:
     argv = list(argv or [])
     try:
         cfg, ns = parse(argv)
@@ -108,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
         return e.code
     config_name = Path(_config_path(argv) or "plan").stem
     out = Path(ns.out) if ns.out else Path("runs") / config_name
-    seeds = parse_seeds(ns.seeds)
-    return play_all(cfg, out, seeds, resume=ns.resume, title=config_name)
+    return play_all(cfg, out, parse_seeds(ns.seeds), resume=ns.resume, title=config_name,
+                    hooks={"on_start": list(on_start), "on_step": list(on_step), "on_end": list(on_end)})
 
 
 def _config_path(argv: list[str]) -> str | None:
@@ -121,50 +130,40 @@ def _config_path(argv: list[str]) -> str | None:
     return None
 
 
-def play_all(cfg, out: Path, seeds: list[int] | None, resume: bool = False, title: str = "",
-             progress: bool = True) -> int:
-    """Run one episode per seed (refusing misfits before the first), then the aggregate."""
-    from plan.freeplay import build
-
-    from plan.rundir import RunDir
-
-    for d in ([out] if seeds is None else [out / f"seed_{s}" for s in seeds]):
-        RunDir(d).check(cfg if seeds is None else _with_seed(cfg, int(d.name[5:])), resume)
-    if seeds is None:
-        setup = build(cfg)
-        summary = play_one(setup, out, resume, progress, label=title)
-        print(f"flatplay plan: {out}: {describe(summary)}")
-        return 0
-    setup = build(_with_seed(cfg, seeds[0]))
-    scorer = getattr(setup.terms.get("semantics"), "scorer", None)
-    summaries = []
-    for k, seed in enumerate(seeds):
-        if k:
-            setup = build(_with_seed(cfg, seed), scorer=scorer)
-        summaries.append(play_one(setup, out / f"seed_{seed}", resume, progress, label=f"seed {seed}"))
-        print(f"flatplay plan: {out / f'seed_{seed}'}: {describe(summaries[-1])}")
-    write_aggregate(out, seeds, summaries, title)
-    print(f"flatplay plan: aggregate of {len(seeds)} seeds in {out}")
-    return 0
-
-
-def _with_seed(cfg, seed: int):
-    import dataclasses
-
+def with_seed(cfg: PlanConfig, seed: int) -> PlanConfig:
+    """The same config with ``run.seed = seed``."""
     return dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=seed))
 
 
-def play_one(setup, out: Path, resume: bool, progress: bool, label: str = "") -> dict[str, Any]:
-    from plan import rundir
+def play_all(cfg: PlanConfig, out: Path, seeds: list[int] | None, resume: bool = False, title: str = "",
+             progress: bool = True, hooks: dict[str, list] | None = None) -> int:
+    """Run one episode per seed (refusing misfits before the first), then the aggregate.
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    ``seeds=None``: one run of ``cfg`` into ``out``; else one run per seed into ``out/seed_K``.
+    ``hooks``: ``{"on_start": [...], "on_step": [...], "on_end": [...]}`` for every episode."""
+    runs = [(out, cfg)] if seeds is None else [(out / f"seed_{s}", with_seed(cfg, s)) for s in seeds]
+    for run_dir, run_cfg in runs:
+        RunDir(run_dir).check(run_cfg, resume)
+    models: dict[tuple, Any] = {}  # each scorer is loaded once for all seeds
+    summaries = []
+    for (run_dir, run_cfg), seed in zip(runs, seeds or [None]):
+        setup = build(run_cfg, models)
+        label = title if seed is None else f"seed {seed}"
+        summaries.append(play_one(setup, run_dir, resume, progress, label=label, hooks=hooks))
+        print(f"flatplay plan: {run_dir}: {describe(summaries[-1])}")
+    if seeds is not None:
+        write_aggregate(out, seeds, summaries, title)
+        print(f"flatplay plan: aggregate of {len(seeds)} seeds in {out}")
+    return 0
 
-        bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False)
-    def on_step(play, record):
-        if bar is None:
-            return
+
+def play_one(setup, out: Path, resume: bool, progress: bool, label: str = "",
+             hooks: dict[str, list] | None = None) -> dict[str, Any]:
+    """One episode into ``out`` with a progress bar (reward, top class, evaluations per second)."""
+    hooks = hooks or {}
+    bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False) if progress else None
+
+    def show(record: dict[str, Any], state: Any) -> None:
         bar.n = record["step"]
         post = {"reward": f"{record['reward']:.3f}"}
         if record.get("top_class") is not None:
@@ -173,8 +172,11 @@ def play_one(setup, out: Path, resume: bool, progress: bool, label: str = "") ->
         bar.set_postfix(post, refresh=False)
         bar.refresh()
 
+    play = FreePlay(setup, on_start=hooks.get("on_start", ()),
+                    on_step=([show] if bar is not None else []) + list(hooks.get("on_step", ())),
+                    on_end=hooks.get("on_end", ()))
     try:
-        return rundir.run(setup, out, resume=resume, on_step=on_step)
+        return play.run(out, resume=resume)
     finally:
         if bar is not None:
             bar.close()
@@ -191,14 +193,7 @@ def describe(summary: dict[str, Any]) -> str:
 
 def write_aggregate(out: Path, seeds: list[int], summaries: list[dict[str, Any]], title: str = "") -> None:
     """aggregate.json and aggregate.png (mean cost trajectories, final top classes) over seeds."""
-    from plan.plots import plot_aggregate
-    from plan.rundir import read_steps
-
-    runs = []
-    for seed in seeds:
-        d = out / f"seed_{seed}"
-        records = read_steps(d / "steps.jsonl")
-        runs.append(records)
+    runs = [read_steps(out / f"seed_{seed}" / STEPS) for seed in seeds]
     tops = [s.get("top_class") for s in summaries]
     agg = {"seeds": seeds,
            "steps": [s["steps"] for s in summaries],

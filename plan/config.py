@@ -1,25 +1,39 @@
-"""The plan configuration: typed dataclasses that jsonargparse reads (docs/INTERFACES.md "Planner").
+"""The plan configuration: typed dataclasses that jsonargparse reads (docs/INTERFACES.md "Planner"),
+and the table of reward terms.
 
 Layout of a plan YAML file::
 
     env:     {name: shapegrid, params: {...}}                 # flatplay.envs.make_core(name, **params)
-    reward:  {semantics: {...}, regularity: {...}, closeness: {...}}  # each term with a weight
+    reward:  {semantics: {...}, regularity: {...}, closeness: {...}}  # one entry per row of TERMS
     planner: {horizon: 16, n_trajectories: 128, ...}          # Tables B.1 / B.2
     run:     {max_steps: 100, seed: 0, reward_threshold: null, ...}
 
-A term's ``weight`` is a constant (lambda of (2.29)) unless it has a ``schedule``: a linear ramp
-from ``start`` to ``end`` over the steps ``[ramp_start, ramp_end]``, or piecewise-constant
-``values`` that change at the ``milestones`` (the thesis's future-work idea of raising the RaIR
-weight over time, Chapter 4).
+``env.name`` is any name in the env table (:func:`flatplay.envs.env_names`); it is validated by
+:func:`flatplay.envs.make_core` alone.
+
+Reward terms: :data:`TERMS` maps a term's name (its key under ``reward:``) to its config dataclass
+and its builder; :class:`RewardConfig` is made from this table, so one row adds a term to the
+config, the command line, validation and free play. A term's ``weight`` is a constant (lambda of
+(2.29)) unless it has a ``schedule``: a linear ramp from ``start`` to ``end`` over the steps
+``[ramp_start, ramp_end]``, or piecewise-constant ``values`` that change at the ``milestones`` (the
+thesis's future-work idea of raising the RaIR weight over time, Chapter 4). A term with weight 0
+and no schedule is off.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import typing
 from dataclasses import dataclass, field
-from typing import Any, Literal, Optional
+from typing import Any, Callable, Literal, Optional
 
+from flatplay.envs import make_core
 from flatplay.errors import ConfigError, check
+from flatplay.rewards.closeness import Closeness
+from flatplay.rewards.regularity import Regularity
+from flatplay.rewards.semantics import SemanticsReward
+from flatplay.scorers import load_scorer
 
 
 @dataclass
@@ -58,20 +72,26 @@ class TermConfig:
     weight: float = 0.0
     schedule: Optional[Schedule] = None
 
-    def weight_at(self, t: int) -> float:
-        return self.schedule.at(t) if self.schedule is not None else self.weight
-
     @property
     def enabled(self) -> bool:
         return self.schedule is not None or self.weight != 0.0
+
+    def check(self, where: str) -> None:
+        """Refuse settings that cannot run (only called for an enabled term); ``where`` is its
+        dotted name, e.g. ``reward.semantics``."""
+
+    def ends_episode(self) -> bool:
+        """Whether the episode stops once the term's ``reached(state)`` holds."""
+        return False
 
 
 @dataclass
 class SemanticsConfig(TermConfig):
     """The semantics-entropy reward (2.22)-(2.24) of any ``load_scorer`` spec (Table C.1).
 
-    ``params`` go to :class:`flatplay.rewards.SemanticsReward` (alpha_l, beta_i, tau, baseline, ...);
-    ``categories``/``prefix``/``suffix`` and the loader options go to ``load_scorer``.
+    ``scorer`` and the loader options ``device``/``precision``/``batch_size`` go to ``load_scorer``;
+    ``categories``/``prefix``/``suffix`` and ``params`` (alpha_l, beta_i, tau, baseline, ...) go to
+    :class:`flatplay.rewards.SemanticsReward`.
     """
 
     scorer: Optional[str] = None
@@ -82,6 +102,9 @@ class SemanticsConfig(TermConfig):
     precision: str = "fp32"
     batch_size: int = 256
     params: dict[str, Any] = field(default_factory=dict)
+
+    def check(self, where: str) -> None:
+        check(bool(self.scorer), f"{where}.scorer is required when its weight is non-zero")
 
 
 @dataclass
@@ -100,17 +123,130 @@ class ClosenessConfig(TermConfig):
     epsilon: float = 0.051
     stop_when_reached: bool = True
 
+    def check(self, where: str) -> None:
+        check(bool(self.target), f"{where}.target (a figure name) is required when its weight is non-zero")
+        check(self.epsilon > 0, f"{where}.epsilon must be > 0, got {self.epsilon}")
 
+    def ends_episode(self) -> bool:
+        return self.stop_when_reached
+
+
+# --- building the terms -----------------------------------------------------------------------------
 @dataclass
-class RewardConfig:
-    semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
-    regularity: RegularityConfig = field(default_factory=RegularityConfig)
-    closeness: ClosenessConfig = field(default_factory=ClosenessConfig)
+class BuildContext:
+    """What a term builder gets besides its config: the env core and its table name, and ``models``,
+    loaded scorers by loader arguments, shared between the builds of one command (e.g. its seeds)."""
+
+    core: Any
+    env_name: str
+    models: dict[tuple, Any] = field(default_factory=dict)
 
 
+def build_semantics(cfg: SemanticsConfig, ctx: BuildContext) -> SemanticsReward:
+    key = (cfg.scorer, cfg.device, cfg.precision, cfg.batch_size)
+    if key not in ctx.models:
+        ctx.models[key] = load_scorer(cfg.scorer, device=cfg.device, precision=cfg.precision,
+                                      batch_size=cfg.batch_size)
+    scorer = ctx.models[key]
+    check_scorer_fits(scorer, ctx.core, ctx.env_name)
+    return SemanticsReward(scorer, categories=cfg.categories, prefix=cfg.prefix, suffix=cfg.suffix, **cfg.params)
+
+
+def build_regularity(cfg: RegularityConfig, ctx: BuildContext) -> Regularity:
+    return Regularity(ctx.core, **cfg.params)
+
+
+def build_closeness(cfg: ClosenessConfig, ctx: BuildContext) -> Closeness:
+    """The target is a named creation of the env (``core.creation_state``: Tangram's figures); an
+    env without closeness points or named creations refuses it."""
+    return Closeness(ctx.core, cfg.target, kind=cfg.kind, epsilon=cfg.epsilon)
+
+
+def check_scorer_fits(scorer: Any, core: Any, env_name: str) -> None:
+    """Refuse a scorer whose metadata does not fit the environment (ARCHITECTURE "Interfaces").
+
+    The metadata's render spec ``{"env", "params"}`` names the environment the model was trained on
+    and its render parameters; the env must be the same and draw images of the same size with the
+    same look (every render-relevant parameter equal).
+    """
+    meta = getattr(scorer, "meta", None) or {}
+    spec = meta.get("render")
+    if not spec:
+        return
+    trained_env = spec.get("env")
+    check(trained_env in (None, env_name),
+          f"reward.semantics.scorer was trained on {trained_env!r} renders but env.name is {env_name!r}")
+    if trained_env is None:
+        return
+    trained = make_core(trained_env, **(spec.get("params") or {}))
+    check(tuple(trained.image_shape) == tuple(core.image_shape),
+          f"reward.semantics.scorer expects {trained.image_shape[0]}x{trained.image_shape[1]} renders but the env "
+          f"draws {core.image_shape[0]}x{core.image_shape[1]} (env.params differ from the scorer's render spec)")
+    mine, theirs = core.params_dict(), trained.params_dict()
+    for key in core.render_params:
+        if key in mine and key in theirs and mine[key] != theirs[key]:
+            raise ConfigError(f"env.params.{key} is {mine[key]!r} but the scorer was trained on renders with "
+                              f"{key}={theirs[key]!r}")
+
+
+@dataclass(frozen=True)
+class TermSpec:
+    """One row of :data:`TERMS`.
+
+    ``config``: the dataclass under ``reward.<name>`` (a :class:`TermConfig`); ``build(config,
+    BuildContext) -> term`` (the reward-term protocol of :mod:`flatplay.rewards.total`); ``params_of``:
+    the class that the config's free-form ``params`` go to as keyword arguments (unknown keys are
+    refused against its constructor), minus ``given``, the arguments the builder passes itself.
+    """
+
+    config: type
+    build: Callable[[Any, BuildContext], Any]
+    params_of: Optional[type] = None
+    given: tuple[str, ...] = ()
+
+
+# The reward terms (2.29): name -> config dataclass -> builder. One row adds a term.
+TERMS: dict[str, TermSpec] = {
+    "semantics": TermSpec(SemanticsConfig, build_semantics, SemanticsReward,
+                          given=("scorer", "categories", "prefix", "suffix")),
+    "regularity": TermSpec(RegularityConfig, build_regularity, Regularity, given=("core",)),
+    "closeness": TermSpec(ClosenessConfig, build_closeness),
+}
+
+RewardConfig = dataclasses.make_dataclass(
+    "RewardConfig", [(name, spec.config, field(default_factory=spec.config)) for name, spec in TERMS.items()],
+    namespace={"__doc__": "One entry per reward term of :data:`TERMS` (its weight, schedule and settings)."})
+RewardConfig.__module__ = __name__
+
+
+def check_params(where: str, params: dict[str, Any], cls: type, given: tuple[str, ...] = ()) -> None:
+    """Refuse a key of free-form ``params`` that ``cls``'s constructor does not take (typos)."""
+    if not isinstance(params, dict):
+        raise ConfigError(f"{where} must be a mapping, got {type(params).__name__}")
+    signature = inspect.signature(cls.__init__).parameters
+    known = [n for n, p in signature.items() if n != "self" and n not in given
+             and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    for key in params:
+        if key not in known:
+            raise ConfigError(f"{where}.{key} is not a parameter of {cls.__name__} (known: {', '.join(known)})")
+
+
+def build_terms(cfg: PlanConfig, core: Any,
+                models: dict[tuple, Any] | None = None) -> dict[str, tuple[Any, TermConfig]]:
+    """``{name: (term, its TermConfig)}`` of every enabled term, in :data:`TERMS` order."""
+    ctx = BuildContext(core, cfg.env.name, {} if models is None else models)
+    out = {}
+    for name, spec in TERMS.items():
+        term_cfg = getattr(cfg.reward, name)
+        if term_cfg.enabled:
+            out[name] = (spec.build(term_cfg, ctx), term_cfg)
+    return out
+
+
+# --- the rest of the config -------------------------------------------------------------------------
 @dataclass
 class EnvConfig:
-    name: Literal["shapegrid", "tangram"] = "shapegrid"
+    name: str = "shapegrid"
     params: dict[str, Any] = field(default_factory=dict)
 
 
@@ -160,15 +296,16 @@ class PlanConfig:
 
 
 def validate(cfg: PlanConfig) -> None:
-    """Refuse a config that cannot run, with one sentence naming the parameter."""
-    r = cfg.reward
-    check(r.semantics.enabled or r.regularity.enabled or r.closeness.enabled,
-          "reward: at least one of semantics, regularity, closeness needs a non-zero weight")
-    if r.semantics.enabled:
-        check(bool(r.semantics.scorer), "reward.semantics.scorer is required when its weight is non-zero")
-    if r.closeness.enabled:
-        check(bool(r.closeness.target), "reward.closeness.target (a figure name) is required when its weight is non-zero")
-        check(r.closeness.epsilon > 0, f"reward.closeness.epsilon must be > 0, got {r.closeness.epsilon}")
+    """Refuse a config that cannot run, with one sentence naming the parameter (the env name and
+    its parameters are checked by ``make_core`` when the core is built)."""
+    check(any(getattr(cfg.reward, name).enabled for name in TERMS),
+          f"reward: at least one of {', '.join(TERMS)} needs a non-zero weight")
+    for name, spec in TERMS.items():
+        term_cfg = getattr(cfg.reward, name)
+        if spec.params_of is not None:
+            check_params(f"reward.{name}.params", term_cfg.params, spec.params_of, spec.given)
+        if term_cfg.enabled:
+            term_cfg.check(f"reward.{name}")
     check(cfg.run.max_steps >= 1, f"run.max_steps must be >= 1, got {cfg.run.max_steps}")
     check(cfg.run.animation_frames >= 1, f"run.animation_frames must be >= 1, got {cfg.run.animation_frames}")
     check(cfg.planner.elites_size <= cfg.planner.n_trajectories,
@@ -185,6 +322,13 @@ def from_dict(data: dict[str, Any]) -> PlanConfig:
     return _build(PlanConfig, data, "")
 
 
+def _nested(cls: type, name: str) -> Optional[type]:
+    """The dataclass type of field ``name`` of ``cls`` (also inside ``Optional``), else None."""
+    hint = typing.get_type_hints(cls)[name]
+    candidates = [a for a in typing.get_args(hint) if a is not type(None)] if typing.get_origin(hint) else [hint]
+    return next((c for c in candidates if dataclasses.is_dataclass(c)), None)
+
+
 def _build(cls, data: Any, where: str):
     if not isinstance(data, dict):
         raise ConfigError(f"{where or 'config'} must be a mapping, got {type(data).__name__}")
@@ -194,18 +338,8 @@ def _build(cls, data: Any, where: str):
         raise ConfigError(f"{where + '.' if where else ''}{unknown[0]} is not a known parameter")
     kwargs = {}
     for name, value in data.items():
-        sub = _NESTED.get((cls, name))
+        sub = _nested(cls, name)
         if sub is not None and value is not None:
             value = _build(sub, value, f"{where + '.' if where else ''}{name}")
         kwargs[name] = value
     return cls(**kwargs)
-
-
-_NESTED = {
-    (PlanConfig, "env"): EnvConfig, (PlanConfig, "reward"): RewardConfig,
-    (PlanConfig, "planner"): PlannerConfig, (PlanConfig, "run"): RunConfig,
-    (RewardConfig, "semantics"): SemanticsConfig, (RewardConfig, "regularity"): RegularityConfig,
-    (RewardConfig, "closeness"): ClosenessConfig,
-    (SemanticsConfig, "schedule"): Schedule, (RegularityConfig, "schedule"): Schedule,
-    (ClosenessConfig, "schedule"): Schedule,
-}

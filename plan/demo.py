@@ -1,7 +1,10 @@
-"""``flatplay demo [--out DIR] [--seed N] [--steps N]``: the README's first command.
+"""``flatplay demo [--out DIR] [--seed N] [--steps N] [--section.key VALUE ...]``: the README's
+first command.
 
 Free play on ShapeGridWorld with ``builtin:digits`` from ``configs/plan/demo.yaml``, sized to finish
-in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh).
+in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh). Any
+further ``--section.key VALUE`` is a dotted override of the demo config, exactly as for
+``flatplay plan`` (e.g. ``--reward.semantics.scorer model.safetensors``).
 """
 
 from __future__ import annotations
@@ -13,22 +16,30 @@ from pathlib import Path
 
 from flatplay.errors import ConfigError, FlatplayError
 from plan.cli import parse, play_all
+from plan.rundir import SUMMARY, RunDir
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_CONFIG = REPO / "configs" / "plan" / "demo.yaml"
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="flatplay demo",
-                                     description="Free play on ShapeGridWorld with builtin:digits (< 3 min on 2 CPUs).")
+    parser = argparse.ArgumentParser(
+        prog="flatplay demo", allow_abbrev=False,
+        description="Free play on ShapeGridWorld with builtin:digits (< 3 min on 2 CPUs).",
+        epilog="Further --section.key VALUE arguments override configs/plan/demo.yaml as in flatplay plan.")
     parser.add_argument("--out", default="runs/demo", help="run directory (default runs/demo)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=None, help="env steps (default: demo.yaml's run.max_steps)")
-    parser.add_argument("--scorer", default=None, help=argparse.SUPPRESS)  # tests: another checkpoint
     try:
-        args = parser.parse_args(list(argv or []))
+        args, overrides = parser.parse_known_args(list(argv or []))
     except SystemExit as e:
         return int(e.code or 0)
+    if overrides and not overrides[0].startswith("--"):
+        raise ConfigError(f"flatplay demo takes options only, got {overrides[0]!r}")
+    for token in overrides:
+        if token.startswith("--") and "." not in token.split("=", 1)[0]:
+            raise ConfigError(f"flatplay demo has no option {token.split('=', 1)[0]} (further options must be "
+                              f"dotted config overrides such as --run.max_steps 10)")
     if not DEMO_CONFIG.exists():
         raise FlatplayError(f"flatplay demo needs {DEMO_CONFIG} (run it from a clone of the repository)")
     extra = ["--config", str(DEMO_CONFIG), "--run.seed", str(args.seed)]
@@ -36,16 +47,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.steps < 1:
             raise ConfigError(f"--steps must be >= 1, got {args.steps}")
         extra += ["--run.max_steps", str(args.steps)]
-    if args.scorer:
-        extra += ["--reward.semantics.scorer", args.scorer]
-    cfg, _ = parse(extra)
+    cfg, _ = parse(extra + overrides)
     out = Path(args.out)
-    from plan.rundir import RunDir
-
     RunDir(out).clear()  # the demo always starts afresh
     t0 = time.perf_counter()
     play_all(cfg, out, None, title="demo")
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / SUMMARY).read_text())
     print(f"flatplay demo: made {summary.get('top_class')!r} (p = {summary.get('top_prob', 0):.3f}) "
           f"in {time.perf_counter() - t0:.0f} s; see {out / 'final.png'} and {out / 'animation.gif'}")
     return 0

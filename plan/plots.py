@@ -8,12 +8,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
+import imageio.v2 as imageio
 import numpy as np
 
 from flatplay import atomic
 
 
 def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported on first use: matplotlib is the heaviest
+    import of a run and only the finished run's figures need it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -23,16 +26,12 @@ def _pyplot():
 
 
 def write_png(path: str | Path, image: np.ndarray) -> None:
-    import imageio.v2 as imageio
-
     with atomic.atomic_path(path) as tmp:
         imageio.imwrite(tmp, np.asarray(image, dtype=np.uint8), format="PNG")
 
 
 def write_animation(path: str | Path, core: Any, states: np.ndarray, max_frames: int = 200, fps: int = 10) -> None:
     """animation.gif of the states (at most ``max_frames`` evenly spaced, always the first and last)."""
-    import imageio.v2 as imageio
-
     idx = np.unique(np.linspace(0, len(states) - 1, min(max_frames, len(states))).round().astype(int))
     frames = core.render(np.asarray(states)[idx])
     with atomic.atomic_path(path) as tmp:

@@ -1,25 +1,29 @@
-"""Run directories (ARCHITECTURE "Run directories"): what a free-play run leaves behind, and resume.
+"""Run directories (ARCHITECTURE "Run directories"): the files a free-play run leaves behind.
 
-``runs/<name>/`` holds ``config.yaml`` (the resolved config), ``steps.jsonl`` (one line per env
-step), ``resume.npz`` (rewritten atomically after every step: history, planner memory with its RNG
-state, optional score cache), and at the end ``final.png``, ``animation.gif``, ``rewards.png``,
-``summary.json`` and ``trajectory.npz`` (``states [T+1, D]``, ``actions [T, A]``, ``valid [T]``).
-Every file goes through :mod:`flatplay.atomic`.
+This module only persists and reads; the episode loop that decides what to write is
+:meth:`plan.freeplay.FreePlay.run`. ``runs/<name>/`` holds ``config.yaml`` (the resolved config),
+``steps.jsonl`` (one line per env step), ``resume.npz`` (rewritten atomically after every step:
+history, planner memory with its RNG state) with ``resume_cache/<step>.npz`` (the score-cache
+entries each step added, with ``run.cache``), and at the end ``final.png``, ``animation.gif``,
+``rewards.png``, ``summary.json`` and ``trajectory.npz`` (``states [T+1, D]``, ``actions [T, A]``,
+``valid [T]``). Every file goes through :mod:`flatplay.atomic`; :func:`read_config`,
+:func:`read_steps` and :func:`read_trajectory` read a run directory back (post hoc analyses).
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import yaml
 
 from flatplay import atomic
-from flatplay.errors import FlatplayError
-from plan.config import PlanConfig, to_dict
-from plan.freeplay import FreePlay, Setup
+from flatplay.errors import FlatplayError, check
+from plan.config import PlanConfig, from_dict, to_dict
+from plan.plots import plot_rewards, write_animation, write_png
 
 CONFIG, STEPS, RESUME, SUMMARY = "config.yaml", "steps.jsonl", "resume.npz", "summary.json"
 FINAL, ANIMATION, REWARDS, TRAJECTORY = "final.png", "animation.gif", "rewards.png", "trajectory.npz"
@@ -56,11 +60,12 @@ def read_steps(path: Path) -> list[dict[str, Any]]:
 
 
 class RunDir:
-    """One run directory: start fresh or resume, record steps, finish with the outputs."""
+    """One run directory: start it fresh or read it back to resume, append steps and resume states,
+    write the outputs."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._persisted = 0  # score-cache entries already in resume_cache/
+        self.n_cached = 0  # score-cache entries already in resume_cache/
 
     def file(self, name: str) -> Path:
         return self.path / name
@@ -107,8 +112,6 @@ class RunDir:
         self._clear_cache()
 
     def _clear_cache(self) -> None:
-        import shutil
-
         shutil.rmtree(self.path / CACHE_DIR, ignore_errors=True)
 
     def steps_upto(self, n: int) -> list[dict[str, Any]]:
@@ -118,21 +121,19 @@ class RunDir:
         return records
 
     # per step ----------------------------------------------------------------------------------------
-    def record(self, play: FreePlay, record: dict[str, Any]) -> None:
-        """Append the step's line, then save the resume state atomically."""
+    def append_step(self, record: dict[str, Any]) -> None:
+        """Append one step's line to steps.jsonl."""
         atomic.append_line(self.file(STEPS), json.dumps(record))
-        self.save(play)
 
-    def save(self, play: FreePlay) -> None:
-        """The resume state of step ``play.t``. The score cache only grows, so each step writes just
-        its new entries to ``resume_cache/<step>.npz`` (before ``resume.npz``, which names the step):
-        rewriting the whole cache every step would cost time quadratic in the run length."""
-        if play.scorer.cache_enabled:
-            new = play.scorer.cache_arrays(start=self._persisted)
-            if len(new["cache_keys"]):
-                atomic.write_npz(self.path / CACHE_DIR / f"{play.t:06d}.npz", **new)
-            self._persisted = len(play.scorer.cache)
-        atomic.write_npz(self.file(RESUME), **play.state_dict())
+    def save(self, step: int, state: dict[str, np.ndarray], cache_chunk: dict[str, np.ndarray] | None = None) -> None:
+        """The resume state of ``step``. The score cache only grows, so each step passes just its new
+        entries (``cache_keys``, ``cache_values``; :attr:`n_cached` are already here), written to
+        ``resume_cache/<step>.npz`` before ``resume.npz``, which names the step: rewriting the whole
+        cache every step would cost time quadratic in the run length."""
+        if cache_chunk is not None and len(cache_chunk["cache_keys"]):
+            atomic.write_npz(self.path / CACHE_DIR / f"{step:06d}.npz", **cache_chunk)
+            self.n_cached += len(cache_chunk["cache_keys"])
+        atomic.write_npz(self.file(RESUME), **state)
 
     def saved_cache(self, step: int) -> dict[str, np.ndarray] | None:
         """The cache entries saved up to ``step`` (chunks of later, unfinished steps are ignored)."""
@@ -142,72 +143,36 @@ class RunDir:
         parts = [dict(np.load(p, allow_pickle=False)) for p in chunks]
         width = max(part["cache_keys"].dtype.itemsize for part in parts)
         keys = np.concatenate([part["cache_keys"].astype(f"S{width}") for part in parts])
-        self._persisted = len(keys)
+        self.n_cached = len(keys)
         return {"cache_keys": keys, "cache_values": np.concatenate([part["cache_values"] for part in parts])}
 
     # outputs -----------------------------------------------------------------------------------------
-    def finish(self, play: FreePlay, seconds: float) -> dict[str, Any]:
-        from plan.plots import plot_rewards, write_animation, write_png
-
-        core = play.core
-        states = np.array(play.states)
-        actions = np.array(play.actions).reshape(play.t, core.action_dim)
-        atomic.write_npz(self.file(TRAJECTORY), states=states, actions=actions,
-                         valid=np.array(play.valid, dtype=bool))
+    def write_outputs(self, core: Any, states: np.ndarray, actions: np.ndarray, valid: np.ndarray,
+                      records: list[dict[str, Any]], summary: dict[str, Any], animation_frames: int = 200,
+                      animation_fps: int = 10) -> None:
+        """The outputs of a finished run: trajectory.npz, final.png, animation.gif, rewards.png
+        (``records`` from the initial state's on) and summary.json."""
+        atomic.write_npz(self.file(TRAJECTORY), states=states, actions=actions, valid=valid)
         write_png(self.file(FINAL), core.render(states[-1:])[0])
-        write_animation(self.file(ANIMATION), core, states, play.setup.cfg.run.animation_frames,
-                        play.setup.cfg.run.animation_fps)
-        records = [play.initial_record] + play.records
+        write_animation(self.file(ANIMATION), core, states, animation_frames, animation_fps)
         plot_rewards(self.file(REWARDS), records, core, states)
-        summary = summarize(play, records, seconds)
         atomic.write_json(self.file(SUMMARY), summary)
-        return summary
 
 
-def summarize(play: FreePlay, records: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
-    """summary.json: steps, final reward terms, top class and probability, closeness, evaluations."""
-    last = records[-1]
-    steps = play.records
-    summary = {"steps": play.t, "reward": last["reward"], "terms": last["terms"], "weights": last["weights"],
-               "top_class": last.get("top_class"), "top_prob": last.get("top_prob"),
-               "entropy": last.get("entropy"), "rair": last.get("rair"),
-               "closeness_reached": last.get("closeness_reached"),
-               "first_reached_step": next((r["step"] for r in records if r.get("closeness_reached")), None),
-               "evaluations": int(sum(r.get("evaluations", 0) for r in steps)),
-               "unique_evaluations": int(sum(r.get("unique_evaluations", 0) for r in steps)),
-               "seconds": float(seconds),
-               "planning_seconds": float(sum(r.get("seconds", 0.0) for r in steps)),
-               "final_state": np.asarray(play.state).tolist()}
-    return summary
+def read_config(path: str | Path) -> PlanConfig:
+    """The config a run directory was run with (its config.yaml), as a :class:`PlanConfig`."""
+    file = Path(path) / CONFIG
+    check(file.is_file(), f"{str(path)!r} is not a run directory (it has no {CONFIG})", FlatplayError)
+    try:
+        data = yaml.safe_load(file.read_text(encoding="utf-8"))
+    except yaml.YAMLError:
+        raise FlatplayError(f"{file} is not readable YAML") from None
+    return from_dict(data)
 
 
-def run(setup: Setup, out: str | Path, resume: bool = False,
-        on_step: Callable[[FreePlay, dict[str, Any]], None] | None = None,
-        initial_state: np.ndarray | None = None) -> dict[str, Any]:
-    """Play one episode into run directory ``out`` (resuming it if asked) and write its outputs."""
-    import time
-
-    rundir = RunDir(out)
-    saved = rundir.prepare(setup.cfg, resume)
-    play = FreePlay(setup)
-    t0 = time.perf_counter()
-    if saved is not None:
-        records = rundir.steps_upto(int(saved["step"]))
-        saved = dict(saved)
-        if setup.cfg.run.cache:
-            saved.update(rundir.saved_cache(int(saved["step"])) or {})
-        play.load_state_dict(saved, records)
-        if records:
-            t0 -= float(sum(r.get("seconds", 0.0) for r in records))
-    else:
-        if initial_state is None:
-            initial_state = setup.core.reset(np.random.default_rng([setup.cfg.run.seed, 0]), 1)[0]
-        play.start(initial_state)
-        rundir.steps_upto(0)
-        rundir.save(play)
-    while not play.done():
-        record = play.step()
-        rundir.record(play, record)
-        if on_step is not None:
-            on_step(play, record)
-    return rundir.finish(play, time.perf_counter() - t0)
+def read_trajectory(path: str | Path) -> dict[str, np.ndarray]:
+    """``{"states": [T+1, D], "actions": [T, A], "valid": [T]}`` of a finished run directory."""
+    file = Path(path) / TRAJECTORY
+    check(file.is_file(), f"run {str(path)!r} has no {TRAJECTORY} (it did not finish)", FlatplayError)
+    with np.load(file, allow_pickle=False) as data:
+        return {k: data[k] for k in ("states", "actions", "valid")}

@@ -38,7 +38,7 @@ import json, re, shutil
 from pathlib import Path
 import numpy as np
 from flatplay import atomic
-from plan import report
+from plan.compare import report
 
 doc = json.load(open("runs/compare/table_e1/metrics.json"))
 rows = []

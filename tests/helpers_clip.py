@@ -49,17 +49,17 @@ def make_tiny_flatnet_export(path, categories=tuple("0123456789"), arch: str = "
     """Save a random ``arch`` flatnet for ``categories`` with metadata for the default ShapeGridWorld
     (28 x 28 grid rendered at 224 px) to the ``.safetensors`` file ``path``; return the path."""
     from flatplay.envs import make_core
-    from flatplay.scorers.checkpoint import make_meta, save_export
+    from flatplay.scorers.checkpoint import save_export, scorer_metadata
     from flatplay.scorers.flatnet import build_flatnet
 
     core = make_core("shapegrid")
     input_size = int(core.params.width)
     torch.manual_seed(seed)
     net = build_flatnet(arch, len(categories), input_size)
-    meta = make_meta("flatnet", {"arch": arch, "input_size": input_size, "num_classes": len(categories)},
-                     list(categories), normalization={"mean": [0.5], "std": [0.5]},
-                     render={"env": "shapegrid", "params": core.params_dict()},
-                     train_config={"note": "random weights (tests)"})
+    meta = scorer_metadata("flatnet", {"arch": arch, "input_size": input_size, "num_classes": len(categories)},
+                         list(categories), normalization={"mean": [0.5], "std": [0.5]},
+                         render={"env": "shapegrid", "params": core.params_dict()},
+                         train_config={"note": "random weights (tests)"})
     return save_export(path, net.state_dict(), meta)
 
 

@@ -7,13 +7,13 @@ from safetensors.torch import save_file
 
 from flatplay.errors import FlatplayError
 from flatplay.scorers import load_scorer
-from flatplay.scorers.checkpoint import make_meta, read_checkpoint, save_export, validate_meta
+from flatplay.scorers.checkpoint import read_checkpoint, save_export, scorer_metadata, validate_meta
 
 
 def _meta(**kw):
-    return make_meta("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 3}, ["a", "b", "c"],
-                     normalization={"mean": [0.5], "std": [0.5]}, render={"env": "shapegrid", "params": {"width": 28}},
-                     train_config={"kappa": 0.2}, **kw)
+    return scorer_metadata("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 3}, ["a", "b", "c"],
+                         normalization={"mean": [0.5], "std": [0.5]},
+                         render={"env": "shapegrid", "params": {"width": 28}}, train_config={"kappa": 0.2}, **kw)
 
 
 class _MarkerWriter:
@@ -92,3 +92,24 @@ def test_weights_that_do_not_fit_the_architecture(tmp_path):
     path = save_export(tmp_path / "bad.safetensors", {"0.weight": torch.zeros(3)}, _meta())
     with pytest.raises(FlatplayError, match="do not fit the 'compact' flatnet"):
         load_scorer(str(path))
+
+
+def test_a_version_1_file_written_before_the_kinds_table_still_loads(tmp_path):
+    """The header exactly as earlier flatplay wrote it (FlatnetModule's hand-written dict) loads unchanged."""
+    from flatplay.scorers.flatnet import build_flatnet
+
+    torch.manual_seed(0)
+    net = build_flatnet("compact", 3, 28)
+    old = {"format": "flatplay-scorer", "version": 1, "kind": "flatnet",
+           "architecture": {"arch": "compact", "input_size": 28, "num_classes": 3}, "categories": ["a", "b", "c"],
+           "render": None, "normalization": {"mean": [0.5], "std": [0.5]}, "train_config": {"model": {"kappa": 0.1}}}
+    save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(tmp_path / "old.safetensors"),
+              metadata={"flatplay": json.dumps(old)})
+    scorer = load_scorer(str(tmp_path / "old.safetensors"))
+    assert scorer.meta == old
+    x = torch.zeros(1, 1, 28, 28)
+    x[0, 0, 3:9, 4] = 1.0
+    images = (x[0, 0].numpy()[:, :, None].repeat(3, axis=-1) * 255).astype("uint8")[None]
+    with torch.no_grad():
+        expected = net((x - 0.5) / 0.5).numpy()
+    assert abs(scorer.logits(images) - expected).max() < 1e-5

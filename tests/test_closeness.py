@@ -130,3 +130,27 @@ def test_pieces_subset_and_validation(core):
 def test_poses_alone_are_a_target(core):
     poses = figure_state("fish")[:28]
     assert Closeness(core, poses).reached(figure_state("fish", core)[None])[0]
+
+
+def test_an_env_without_closeness_points_is_refused_in_one_line():
+    from flatplay.envs import make_core
+
+    grid = make_core("shapegrid", n_pixels=3)
+    for target in ("house", grid.reset(np.random.default_rng(0), 1)[0]):
+        with pytest.raises(ConfigError, match=r"^reward.closeness needs an env with target figures .*ShapeGridWorld has none$"):
+            Closeness(grid, target)
+
+
+def test_mirror_test_is_the_orientation_of_the_corners(core):
+    """Which relabellings apply is decided from the corners alone (a flipped piece's corners run the
+    other way round), the same decision as the piece's flip bit."""
+    from flatplay.rewards.closeness import _orientation
+
+    rng = np.random.default_rng(1)
+    states = core.reset(rng, 50)
+    states[:, 3:28:4] = rng.integers(0, 2, (50, 7))
+    states[:, 2:28:4] = rng.uniform(0, 2, (50, 7))
+    corners = core.closeness_points(states)
+    for p, group in enumerate(core.closeness_groups()):
+        sign = _orientation(corners[:, group])
+        assert np.array_equal(sign < 0, states[:, 4 * p + 3] > 0.5), p  # base shapes run counter-clockwise

@@ -1,4 +1,4 @@
-"""plan.compare / plan.report: the `flatplay compare` command and its report."""
+"""plan.compare (run, cli, report, models, samples): the `flatplay compare` command and its report."""
 
 from __future__ import annotations
 
@@ -11,12 +11,16 @@ import pytest
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError
 from flatplay.rewards.semantics import SemanticsReward
-from plan import compare as C
-from plan import metrics as M
-from plan import report as R
+from plan.compare import cli
+from plan.compare import config as Cfg
+from plan.compare import models as Mo
+from plan.compare import report as R
+from plan.compare import samples as S
+from plan.compare import statistics as St
+from plan.compare.run import run_compare
 
 from helpers_stubs import DIGITS, ConfidentScorer, UniformScorer
-SMALL = M.SampleSettings(n_random=16, n_true=8, n_rollouts=2, rollout_steps=5)
+SMALL = S.SampleSettings(n_random=16, n_true=8, n_rollouts=2, rollout_steps=5)
 SMALL_ARGS = ["--samples.n_random", "16", "--samples.n_true", "8", "--samples.n_rollouts", "2",
               "--samples.rollout_steps", "5", "--bootstrap.n", "50", "--progress", "false"]
 
@@ -26,14 +30,14 @@ def stub_models():
     for label, scorer, tau in (("hash tau 1", ConfidentScorer(8.0), 1.0), ("hash tau 4", ConfidentScorer(8.0), 4.0),
                                ("uniform", UniformScorer(), 1.0)):
         term = SemanticsReward(scorer, tau=tau)
-        out.append(M.RewardModel(term=term, label=label, categories=list(term.categories)))
+        out.append(Mo.RewardModel(term=term, label=label, categories=list(term.categories)))
     return out
 
 
 def test_report_files_from_stub_models_and_same_seed_same_bytes(tmp_path):
     core = make_core("shapegrid")
     for run in ("a", "b"):
-        doc = C.run_compare(stub_models(), core, samples=SMALL, boot=M.Bootstrap(n=50), seed=3)
+        doc = run_compare(stub_models(), core, samples=SMALL, boot=St.Bootstrap(n=50), seed=3)
         R.write_report(doc, tmp_path / run, plots=(run == "a"))
     a = (tmp_path / "a" / "metrics.json").read_bytes()
     assert a == (tmp_path / "b" / "metrics.json").read_bytes()
@@ -49,7 +53,7 @@ def test_report_files_from_stub_models_and_same_seed_same_bytes(tmp_path):
     assert "| hash tau 4 |" in md and "fp_vs_tp.png" in md
     for name in ("entropy_trajectories.png", "fp_vs_tp.png", "class_preference.png"):
         assert (tmp_path / "a" / name).stat().st_size > 1000
-    other = C.run_compare(stub_models(), core, samples=SMALL, boot=M.Bootstrap(n=50), seed=4)
+    other = run_compare(stub_models(), core, samples=SMALL, boot=St.Bootstrap(n=50), seed=4)
     assert other["models"][0]["false_positive"] != doc["models"][0]["false_positive"]
 
 
@@ -62,27 +66,47 @@ def test_image_folders_as_true_positive_and_adversarial_sets(tmp_path):
     (tmp_path / "adv").mkdir()
     cv2.imwrite(str(tmp_path / "adv" / "x.png"), np.zeros((10, 10, 3), np.uint8))
     core = make_core("shapegrid")
-    sets = [C.ImageSetEntry(path=str(tmp_path / "tp"), kind="true_positive"),
-            C.ImageSetEntry(path=str(tmp_path / "adv"), kind="adversarial", name="fp")]
-    doc = C.run_compare(stub_models()[2:], core, samples=SMALL, image_sets=sets, boot=M.Bootstrap(n=10))
+    sets = [Cfg.ImageSetEntry(path=str(tmp_path / "tp"), kind="true_positive"),
+            Cfg.ImageSetEntry(path=str(tmp_path / "adv"), kind="adversarial", name="fp")]
+    doc = run_compare(stub_models()[2:], core, samples=SMALL, image_sets=sets, boot=St.Bootstrap(n=10))
     entry = doc["models"][0]["image_sets"]
     assert entry["tp"]["kind"] == "true_positive" and entry["tp"]["accuracy"]["n"] == 2
     assert entry["fp"]["entropy"]["mean"] == pytest.approx(1.0)
     assert doc["samples"]["image_sets"] == {"tp": {"kind": "true_positive", "n": 2},
                                             "fp": {"kind": "adversarial", "n": 1}}
-    loaded = M.load_image_folder(tmp_path / "tp", "true_positive", (224, 224))
+    loaded = S.load_image_folder(tmp_path / "tp", "true_positive", (224, 224))
     assert loaded.images.shape == (2, 224, 224, 3) and loaded.names == ["3", "7"]
+    assert (loaded.images[0] == 60).all() and (loaded.images[1] == 140).all()
+
+
+def test_image_folder_reads_alpha_on_white_and_refuses_unreadable_files(tmp_path):
+    """Image sets read files through flatplay.images.read_image: a transparent pixel is the white
+    canvas, a half-transparent black one mid grey (0.5 * 0 + 0.5 * 255 = 127.5 -> 128)."""
+    import cv2
+
+    from flatplay.errors import FlatplayError
+
+    rgba = np.zeros((4, 4, 4), np.uint8)  # black, alpha 0 (left half) and 128/255 (right half)
+    rgba[:, 2:, 3] = 128
+    (tmp_path / "a").mkdir()
+    cv2.imwrite(str(tmp_path / "a" / "x.png"), rgba)
+    img = S.load_image_folder(tmp_path / "a", "adversarial", (4, 4)).images[0]
+    assert (img[:, :2] == 255).all()
+    assert (img[:, 2:] == round(255 * (1 - 128 / 255))).all()
+    (tmp_path / "a" / "y.png").write_bytes(b"not a png")
+    with pytest.raises(FlatplayError, match="image_sets"):
+        S.load_image_folder(tmp_path / "a", "adversarial", (4, 4))
 
 
 def test_reward_settings_are_checked():
-    assert C.reward_kwargs({"tau": 0.02, "prompts": {"prefix": "a ", "suffix": "!"}}) == \
+    assert Mo.reward_kwargs({"tau": 0.02, "prompts": {"prefix": "a ", "suffix": "!"}}) == \
         {"prefix": "a ", "suffix": "!", "tau": 0.02}
     with pytest.raises(ConfigError, match="prompts"):
-        C.reward_kwargs({"prompts": {"prefx": "a"}})
+        Mo.reward_kwargs({"prompts": {"prefx": "a"}})
     with pytest.raises(ConfigError, match="taus"):
-        C.build_model(C.ModelEntry(spec="x", reward={"taus": 1}), ConfidentScorer(8.0), "x")
+        Mo.build_model(Cfg.ModelEntry(spec="x", reward={"taus": 1}), ConfidentScorer(8.0), "x")
     with pytest.raises(ConfigError, match="alpha_l"):  # classifiers have fixed classes
-        C.build_model(C.ModelEntry(spec="x", reward={"alpha_l": 0.2}), ConfidentScorer(8.0), "x")
+        Mo.build_model(Cfg.ModelEntry(spec="x", reward={"alpha_l": 0.2}), ConfidentScorer(8.0), "x")
 
 
 def test_cli_user_mistakes_are_one_line(capsys):
@@ -99,9 +123,6 @@ def test_cli_user_mistakes_are_one_line(capsys):
 def _tiny_flatnet_exports(tmp_path, n=2):
     """Two tiny flatnet exports with different random weights (load_scorer specs)."""
     torch = pytest.importorskip("torch")
-    scorers = pytest.importorskip("flatplay.scorers")
-    if not hasattr(scorers, "load_scorer"):
-        pytest.skip("flatplay.scorers.load_scorer is not there yet")
     from flatplay.scorers.checkpoint import make_meta, save_export
     from flatplay.scorers.flatnet import build_flatnet
 
@@ -145,15 +166,15 @@ def test_clip_temperature_config_on_tangram_with_a_tiny_clip(tmp_path):
     from flatplay.scorers import load_scorer
 
     root = Path(__file__).resolve().parents[1]
-    cfg = C.build_parser().parse_args(["--config", str(root / "configs/compare/clip_temperature.yaml"),
+    cfg = cli.build_parser().parse_args(["--config", str(root / "configs/compare/clip_temperature.yaml"),
                                        "--out", str(tmp_path)])
-    entries = [C.ModelEntry(**dict(m)) for m in cfg.models]
+    entries = [Cfg.ModelEntry(**dict(m)) for m in cfg.models]
     taus = [e.reward["tau"] for e in entries]
     assert taus == sorted(taus) and taus[0] < 0.01 < 0.02 < taus[-1]
     scorer = load_scorer(make_tiny_clip_dir(tmp_path / "clip"))
-    models = [C.build_model(e, scorer, e.label) for e in (entries[0], entries[-1])]
-    doc = C.run_compare(models, make_core("tangram"), boot=M.Bootstrap(n=20),
-                        samples=M.SampleSettings(n_random=6, n_true=3, n_rollouts=1, rollout_steps=3))
+    models = [Mo.build_model(e, scorer, e.label) for e in (entries[0], entries[-1])]
+    doc = run_compare(models, make_core("tangram"), boot=St.Bootstrap(n=20),
+                        samples=S.SampleSettings(n_random=6, n_true=3, n_rollouts=1, rollout_steps=3))
     low, high = doc["models"]
     assert high["false_positive"]["entropy"]["mean"] > low["false_positive"]["entropy"]["mean"]
     assert len(low["noise"]["entropy"][0]) == 4

@@ -106,7 +106,8 @@ def test_grid_digits_match_what_the_env_draws():
     from flatplay.envs import make_core
 
     params = {"width": 14, "height": 14, "size": 4, "n_pixels": 12, "invert": False}
-    ds = grid_dataset("digits", params)
+    cache = {}
+    ds = grid_dataset("digits", params, cache=cache)
     core = make_core("shapegrid", **params)
     assert ds.cells.shape == (1797, 12, 2) and ds.cells.max() < 14
     images = next(render_grid(core, ds.cells[:3], ds.values[:3]))
@@ -115,4 +116,6 @@ def test_grid_digits_match_what_the_env_draws():
     for i in np.nonzero(full)[0]:
         state = core.state_from_cells(ds.cells[i])
         assert np.array_equal(core.render(state[None])[0], images[i])
-    assert grid_dataset("digits", params) is ds  # cached in memory
+    assert grid_dataset("digits", params, cache=cache) is ds and len(cache) == 1  # registered once
+    again = grid_dataset("digits", params)  # no cache given: registered afresh, same result
+    assert again is not ds and np.array_equal(again.cells, ds.cells) and len(cache) == 1

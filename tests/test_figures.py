@@ -11,7 +11,7 @@ from flatplay.envs import geometry as geo
 from flatplay.envs.tangram import TangramCore
 from flatplay.errors import ConfigError
 from flatplay.figures import figure_names, figure_poses, figure_state
-from tests.test_tangram import assert_legal
+from test_tangram import assert_legal
 
 
 def test_library_has_the_named_figures():

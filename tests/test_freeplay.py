@@ -1,15 +1,21 @@
 """Free play end to end: run directories with a classifier and a tiny CLIP, exact dedupe, refusals."""
 
 import json
+
+import imageio.v2 as imageio
 import numpy as np
 import pytest
 import torch
 import yaml
 
-from plan.cli import main as plan_main
+from flatplay.cli import main as flatplay_main
+from flatplay.envs import make_core
+from flatplay.scorers.checkpoint import make_meta, save_export
+from flatplay.scorers.flatnet import build_flatnet
+from plan.cli import main as plan_main, parse
 from plan.config import Schedule, from_dict
-from plan.freeplay import FreePlay, StateScorer, build
-from plan.rundir import OUTPUTS, read_steps
+from plan.freeplay import FreePlay, build
+from plan.rundir import OUTPUTS, read_config, read_steps, read_trajectory
 
 torch.set_num_threads(1)
 
@@ -19,10 +25,6 @@ TINY_PLANNER = {"horizon": 3, "n_trajectories": 12, "elites_size": 3, "n_inner_i
 
 def tiny_flatnet_export(path, render_params=SMALL_GRID):
     """A random compact flatnet with a small ShapeGridWorld render spec, as a portable export."""
-    from flatplay.envs import make_core
-    from flatplay.scorers.checkpoint import make_meta, save_export
-    from flatplay.scorers.flatnet import build_flatnet
-
     torch.manual_seed(0)
     meta = make_meta("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 10},
                      [str(i) for i in range(10)], normalization={"mean": [0.5], "std": [0.5]},
@@ -61,8 +63,8 @@ def check_run_dir(out, steps, categories, image_px=40):
     assert summary["evaluations"] == sum(r["evaluations"] for r in records)
     assert summary["unique_evaluations"] == sum(r["unique_evaluations"] for r in records)
     assert summary["final_state"] == states[-1].tolist()
-    import imageio.v2 as imageio
-
+    for key, value in read_trajectory(out).items():
+        np.testing.assert_array_equal(value, {"states": states, "actions": actions, "valid": valid}[key])
     assert len(imageio.mimread(out / "animation.gif")) == steps + 1
     assert imageio.imread(out / "final.png").shape[:2] == (image_px, image_px)
 
@@ -72,6 +74,7 @@ def test_classifier_run_writes_every_file(tmp_path):
     path, _ = write_config(tmp_path, {"weight": 1.0, "scorer": str(export)})
     assert plan_main(["--config", str(path), "--out", str(tmp_path / "run")]) == 0
     check_run_dir(tmp_path / "run", 3, [str(i) for i in range(10)])
+    assert read_config(tmp_path / "run") == parse(["--config", str(path)])[0]  # config.yaml round trip
 
 
 def test_tiny_clip_run_writes_every_file(tmp_path, tiny_clip_spec):
@@ -85,24 +88,36 @@ def test_tiny_clip_run_writes_every_file(tmp_path, tiny_clip_spec):
 
 def test_dedupe_and_cache_are_exact(tmp_path):
     export = tiny_flatnet_export(tmp_path)
-    _, data = write_config(tmp_path, {"weight": 1.0, "scorer": str(export)})
-    setup = build(from_dict(data))
-    core = setup.core
+    _, data = write_config(tmp_path, {"weight": 1.0, "scorer": str(export)}, cache=True)
+    reward = build(from_dict(data)).reward
+    core = reward.core
     state = core.reset(np.random.default_rng(0), 1)[0]
     actions = np.random.default_rng(1).uniform(-1, 1, (16, 4, core.action_dim))
     actions[8:] = actions[:8]  # duplicates for sure
     states = core.rollout(state, actions)[0].reshape(-1, core.state_dim)
-    for term in setup.terms.values():
-        term.reset(state, core.render(state[None])[0])
-    scorer = StateScorer(core, setup.terms, cache=True)
-    deduped = scorer.parts(states)
-    every = scorer.score(states)
+    reward.reset(state)
+    deduped = reward.parts(states)
+    every = reward.score(states)
     np.testing.assert_allclose(deduped, every, rtol=1e-6, atol=1e-9)
     n_distinct = len(np.unique(core.key(states)))
-    assert scorer.n_evaluations == 64 and scorer.n_unique == n_distinct <= 32
-    again = scorer.parts(states[::-1])  # all cached: nothing new is scored
-    assert scorer.n_unique == n_distinct
+    assert reward.n_evaluations == 64 and reward.n_unique == n_distinct <= 32
+    again = reward.parts(states[::-1])  # all cached: nothing new is scored
+    assert reward.n_unique == n_distinct
     np.testing.assert_array_equal(again, deduped[::-1])
+
+
+def test_record_is_the_total_reward_of_the_real_state(tmp_path):
+    """The step record goes through the planner's (2.29): same terms, weights and sum, bit for bit."""
+    export = tiny_flatnet_export(tmp_path)
+    _, data = write_config(tmp_path, {"weight": 1.0, "scorer": str(export)}, max_steps=2)
+    play = FreePlay(build(from_dict(data)))
+    play.start(play.core.reset(np.random.default_rng(0), 1)[0])
+    record = play.step()
+    parts = play.reward.score(play.state[None])[0]
+    assert record["terms"] == dict(zip(play.names, parts.tolist()))
+    assert record["reward"] == float(play.reward.total(play.state[None], play.t - 1)[0])
+    assert record["reward"] == 1.0 * parts[0] + 0.5 * parts[1]
+    assert record["top_class"] in [str(i) for i in range(10)] and record["rair"] == record["terms"]["regularity"]
 
 
 def test_schedules_by_hand():
@@ -130,11 +145,9 @@ class Result:
 @pytest.fixture
 def run_cli(capsys):
     """``flatplay plan ARGS`` through the real dispatcher, in this process (fast)."""
-    from flatplay.cli import main
-
     def run(*args):
         capsys.readouterr()
-        code = main(["plan", *args])
+        code = flatplay_main(["plan", *args])
         return Result(code, capsys.readouterr().err)
     return run
 
@@ -156,6 +169,11 @@ def test_misfit_scorer_is_refused_in_one_line(tmp_path, run_cli):
     (["--planner.horizon", "zero"], "planner.horizon"),
     (["--planner.cost_along_trajectory", "mean"], "cost_along_trajectory"),
     (["--planner.n_inner_iterations", "0"], "planner.n_inner_iterations"),
+    (["--reward.regularity.params", '{"precison": 1}'],
+     "reward.regularity.params.precison is not a parameter of Regularity (known: precision, granularity"),
+    (["--reward.semantics.params", '{"alpah_l": 0.5}'], "reward.semantics.params.alpah_l is not a parameter"),
+    (["--reward.semantics.params", '{"categories": ["1"]}'], "reward.semantics.params.categories is not a parameter"),
+    (["--env.name", "shapegird"], "env.name must be one of"),
 ])
 def test_bad_config_is_refused_in_one_line(tmp_path, run_cli, override, message):
     path = tmp_path / "cfg.yaml"
@@ -164,15 +182,37 @@ def test_bad_config_is_refused_in_one_line(tmp_path, run_cli, override, message)
     out = run_cli("--config", str(path), "--out", str(tmp_path / "run"), *override)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and message in out.stderr
+    assert not (tmp_path / "run").exists()  # refused before the run started
 
 
 def test_demo_writes_a_full_run_directory(tmp_path, tiny_flatnet_export, capsys):
-    from flatplay.cli import main
-
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--steps", "1", "--scorer", str(tiny_flatnet_export)]) == 0
+    # any dotted config override passes on to the demo config (here: a tiny model instead of builtin:digits)
+    assert flatplay_main(["demo", "--out", str(out), "--steps", "1",
+                          "--reward.semantics.scorer", str(tiny_flatnet_export)]) == 0
     for name in OUTPUTS:
         assert (out / name).is_file(), name
     assert json.loads((out / "summary.json").read_text())["steps"] == 1
     assert "flatplay demo: made" in capsys.readouterr().out
-    assert main(["demo", "--out", str(out), "--steps", "0"]) == 2  # one-line refusal, exit 2
+    assert flatplay_main(["demo", "--out", str(out), "--steps", "0"]) == 2  # one-line refusal, exit 2
+    assert flatplay_main(["demo", "--out", str(out), "--resume"]) == 2  # only dotted config overrides pass on
+
+
+def test_hooks_see_every_step_of_every_seed(tmp_path):
+    """plan.cli.main(argv, on_start=, on_step=, on_end=): the hook points for experiment tracking."""
+    path = tmp_path / "cfg.yaml"
+    path.write_text(yaml.safe_dump({"env": {"name": "shapegrid", "params": SMALL_GRID},
+                                    "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
+                                    "planner": TINY_PLANNER, "run": {"max_steps": 2}}))
+    events = []
+    code = plan_main(["--config", str(path), "--out", str(tmp_path / "runs"), "--seeds", "0,1"],
+                     on_start=[lambda d: events.append(("start", d.name))],
+                     on_step=[lambda r, state: events.append(("step", r["step"], state.shape))],
+                     on_end=[lambda d: events.append(("end", d.name))])
+    assert code == 0
+    per_seed = [("step", 1, (18,)), ("step", 2, (18,))]  # 8 pixels: [x.., y.., current, t]
+    assert events == [("start", "seed_0"), *per_seed, ("end", "seed_0"),
+                      ("start", "seed_1"), *per_seed, ("end", "seed_1")]
+    assert json.loads((tmp_path / "runs" / "aggregate.json").read_text())["seeds"] == [0, 1]
+    for seed in (0, 1):
+        assert yaml.safe_load((tmp_path / "runs" / f"seed_{seed}" / "config.yaml").read_text())["run"]["seed"] == seed

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,8 +14,8 @@ import pytest
 import yaml
 
 from plan.config import from_dict
-from plan.freeplay import build
-from plan.rundir import read_steps, run
+from plan.freeplay import build, run
+from plan.rundir import CACHE_DIR, RunDir, read_steps
 
 CONFIG = {
     "env": {"name": "shapegrid", "params": {"width": 10, "height": 10, "n_pixels": 6, "size": 4}},
@@ -35,7 +36,7 @@ class Interrupt(Exception):
 
 
 def interrupt_after(n):
-    def on_step(play, record):
+    def on_step(record, state):
         if record["step"] == n:
             raise Interrupt
     return on_step
@@ -50,7 +51,7 @@ def trajectory(path):
 def test_injected_interruption_then_resume_gives_the_same_run(tmp_path, cache):
     full = run(build(config(cache=cache)), tmp_path / "full")
     with pytest.raises(Interrupt):
-        run(build(config(cache=cache)), tmp_path / "cut", on_step=interrupt_after(3))
+        run(build(config(cache=cache)), tmp_path / "cut", on_step=[interrupt_after(3)])
     assert len(read_steps(tmp_path / "cut" / "steps.jsonl")) == 3
     assert not (tmp_path / "cut" / "summary.json").exists()
     resumed = run(build(config(cache=cache)), tmp_path / "cut", resume=True)
@@ -67,7 +68,7 @@ def test_injected_interruption_then_resume_gives_the_same_run(tmp_path, cache):
 
 def test_resume_drops_a_step_line_written_after_the_last_resume_state(tmp_path):
     with pytest.raises(Interrupt):
-        run(build(config()), tmp_path / "cut", on_step=interrupt_after(2))
+        run(build(config()), tmp_path / "cut", on_step=[interrupt_after(2)])
     steps = tmp_path / "cut" / "steps.jsonl"
     lines = steps.read_text().splitlines()
     # a crash between the steps.jsonl line and the resume state: an extra line and a partial one
@@ -108,7 +109,7 @@ def test_killed_subprocess_resumes_to_the_same_final_state(tmp_path):
 
 def test_resume_with_a_different_config_is_refused_in_one_line(tmp_path):
     with pytest.raises(Interrupt):
-        run(build(config()), tmp_path / "cut", on_step=interrupt_after(1))
+        run(build(config()), tmp_path / "cut", on_step=[interrupt_after(1)])
     path = tmp_path / "cfg.yaml"
     changed = json.loads(json.dumps(CONFIG))
     changed["planner"]["horizon"] = 5
@@ -121,16 +122,13 @@ def test_resume_with_a_different_config_is_refused_in_one_line(tmp_path):
 
 
 def test_score_cache_is_saved_step_by_step_and_later_chunks_are_ignored(tmp_path):
-    from plan.rundir import CACHE_DIR, RunDir
-
     with pytest.raises(Interrupt):
-        run(build(config(cache=True)), tmp_path / "cut", on_step=interrupt_after(3))
+        run(build(config(cache=True)), tmp_path / "cut", on_step=[interrupt_after(3)])
     chunks = sorted(p.name for p in (tmp_path / "cut" / CACHE_DIR).glob("*.npz"))
     assert chunks[-1] == "000003.npz" and len(chunks) >= 2  # one file per step that scored new states
     saved2, saved3 = RunDir(tmp_path / "cut").saved_cache(2), RunDir(tmp_path / "cut").saved_cache(3)
     n2, n3 = len(saved2["cache_keys"]), len(saved3["cache_keys"])
     assert 0 < n2 < n3 and len(set(saved3["cache_keys"].tolist())) == n3  # chunks hold only new entries
     # a crash after writing step 4's chunk but before resume.npz: resuming at step 3 ignores it
-    import shutil
     shutil.copy(tmp_path / "cut" / CACHE_DIR / "000003.npz", tmp_path / "cut" / CACHE_DIR / "000004.npz")
     assert len(RunDir(tmp_path / "cut").saved_cache(3)["cache_keys"]) == n3

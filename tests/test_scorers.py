@@ -7,7 +7,7 @@ from PIL import Image
 from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers import EmbeddingScorer, Scorer, load_scorer
 from flatplay.scorers import openclip as openclip_mod
-from flatplay.scorers.checkpoint import make_meta, save_export
+from flatplay.scorers.checkpoint import save_export, scorer_metadata
 from flatplay.scorers.flatnet import build_flatnet
 from flatplay.scorers.openclip import unique_rows
 from helpers_clip import register_tiny_clip_model, tiny_clip_cfg
@@ -124,8 +124,8 @@ def test_bf16_is_close_to_fp32(tiny_clip_spec):
 
 def test_finetuned_clip_export_loads_through_the_same_code(tiny_clip_spec, tmp_path):
     local = load_scorer(tiny_clip_spec, categories=["tree", "house"], prefix="a ")
-    meta = make_meta("openclip", {"model_name": "tiny", "model_cfg": tiny_clip_cfg()}, ["tree", "house"],
-                     normalization={"mean": list(local.mean), "std": list(local.std)}, prompts={"prefix": "a "})
+    meta = scorer_metadata("openclip", {"model_name": "tiny", "model_cfg": tiny_clip_cfg()}, ["tree", "house"],
+                         normalization={"mean": list(local.mean), "std": list(local.std)}, prompts={"prefix": "a "})
     path = save_export(tmp_path / "clip.safetensors", local.model.state_dict(), meta)
     scorer = load_scorer(str(path))
     assert scorer.categories == ["tree", "house"] and scorer.prompts == ["a tree", "a house"]

@@ -248,3 +248,37 @@ def test_params_dict_is_plain_and_round_trips():
     d = core.params_dict()
     assert d["initial_cells"] == [[1, 2], [3, 4]] and d["control_boundaries"] == [0, 0, 2, 2]
     assert ShapeGridParams(**d) == core.params
+
+
+def test_objects_focus_and_true_creations_are_core_knowledge():
+    from flatplay.data.grid import grid_dataset
+    from flatplay.data.splits import split_indices
+
+    core = make_core("shapegrid", width=14, height=14, size=4, n_pixels=30)
+    assert core.n_objects == 30
+    s = core.state_from_cells(np.array([[0, 0], [3, 4]]), rng=np.random.default_rng(0))
+    moved = core.focus(np.stack([s, s]), np.array([1, 7]))
+    assert moved[:, -2:].tolist() == [[1, 0], [7, 0]] and np.array_equal(moved[:, :-2], np.stack([s, s])[:, :-2])
+    nxt, valid = core.step(core.focus(s, 1), np.array([1.0, 0.0]))  # object 1 moves, +7 cells in x
+    assert valid and core.cells(nxt)[1].tolist() == [10, 4] and core.cells(nxt)[0].tolist() == [0, 0]
+    all_at_once = make_core("shapegrid", persistency=0, n_pixels=3)
+    s0 = all_at_once.reset(np.random.default_rng(0), 2)
+    assert np.array_equal(all_at_once.focus(s0, 2), s0)  # nothing to focus: current, t stay 0
+
+    assert core.creation_categories() == [str(d) for d in range(10)]
+    assert core.creation_categories(source="glyphs")[-1] == "Z"
+    states, names = core.true_creations(np.random.default_rng(3), 5, val_fraction=0.25, split_seed=2)
+    # the held-out digits of the training split (split_indices), picked in index order
+    ds = grid_dataset("digits", core.params_dict())
+    _, held = split_indices(len(ds), 0.25, 2)
+    pick = np.sort(np.random.default_rng(3).choice(len(held), 5, replace=False))
+    assert names == [str(int(ds.labels[held[i]])) for i in pick] and states.shape == (5, core.state_dim)
+    for state, i in zip(states, pick):
+        lit = ds.cells[held[i]][ds.cells[held[i], :, 0] >= 0]
+        assert np.array_equal(core.cells(state)[:len(lit)], lit)  # the digit's cells first, then random ones
+    train_states, _ = core.true_creations(np.random.default_rng(3), 5, split="train", val_fraction=0.25, split_seed=2)
+    assert not np.array_equal(train_states, states)
+    with pytest.raises(ConfigError, match="split must be one of"):
+        core.true_creations(np.random.default_rng(0), 2, split="test")
+    with pytest.raises(ConfigError, match="needs an env with target figures"):
+        core.closeness_points(states)

@@ -322,3 +322,34 @@ def test_gymnasium_checker_and_seeded_reset():
     assert env.render().shape == (224, 224, 3)
     with pytest.raises(ConfigError, match="x_step"):
         gym.make("flatplay/Tangram-v0", x_step=0)
+
+
+def test_objects_focus_and_true_creations_are_core_knowledge():
+    from flatplay.figures import figure_names
+
+    sub = TangramCore(pieces=["square", "large_triangle_2"])
+    assert TangramCore().n_objects == 7 and sub.n_objects == 2
+    s = sub.reset(np.random.default_rng(0), 2)
+    focused = sub.focus(s, np.array([0, 1]))  # the i-th piece in play: large_triangle_2 (1), square (5)
+    assert focused[:, -2:].tolist() == [[1, 0], [5, 0]] and np.array_equal(focused[:, :-2], s[:, :-2])
+    assert np.array_equal(TangramCore(persistency=0).focus(s, 3), s)
+    poses = figure_state("fish")[:28]
+    assert np.array_equal(TangramCore().as_state(poses), figure_state("fish", TangramCore()))
+    with pytest.raises(ConfigError, match="must have 30 values"):
+        TangramCore().as_state(np.zeros(7))
+
+    core = TangramCore()
+    names = figure_names()
+    assert core.creation_categories() == names
+    n = len(names) + 3
+    states, labels = core.true_creations(np.random.default_rng(0), n)
+    assert labels == [names[k % len(names)] for k in range(n)]
+    for k, name in enumerate(names):  # the library first, exactly
+        assert np.array_equal(states[k], core.creation_state(name))
+    for k in range(len(names), n):  # then rigidly moved copies: same corner distances, other place
+        a, b = core.closeness_points(states[k]), core.closeness_points(core.creation_state(labels[k]))
+        dist = lambda p: np.linalg.norm(p[:, None] - p[None], axis=-1)  # noqa: E731
+        assert np.allclose(dist(a), dist(b)) and not np.allclose(a, b)
+    assert core.closeness_points(states).shape == (n, 23, 2)
+    assert [len(g) for g in core.closeness_groups()] == [3, 3, 3, 3, 3, 4, 4]
+    assert [g.tolist() for g in sub.closeness_groups()] == [[0, 1, 2], [3, 4, 5, 6]]

@@ -6,79 +6,62 @@
     flatplay train fit --config X.yaml --ckpt_path runs/train/.../last.ckpt   # resume
     flatplay train fit --config X.yaml --print_config
 
-Logging goes to CSV under ``runs/train/`` by default; ``--trainer.logger WandbLogger
---trainer.logger.offline true`` logs to Weights & Biases (offline needs no network). Checkpoints
-are written atomically and carry the scorer metadata, so each ``.ckpt`` is a ``load_scorer`` spec.
+Logging goes to CSV under ``runs/train/`` (relative to the current directory) by default;
+``--trainer.logger WandbLogger --trainer.logger.offline true`` logs to Weights & Biases (offline
+needs no network). Checkpoints are written atomically and carry the scorer metadata, so each
+``.ckpt`` is a ``load_scorer`` spec. The run directory is printed when training starts and the
+checkpoint path when it ends.
+
+This module stays light (no torch, no Lightning at import) so that ``flatplay train --help``
+answers at once; the Lightning parser lives in :mod:`train.lightning_cli` and is imported only when
+a subcommand runs (``flatplay train fit --help`` lists every option and needs it).
 """
 
 from __future__ import annotations
 
 import sys
 
-from lightning.pytorch.cli import LightningCLI
-
 SUBCOMMANDS = ("fit", "validate", "test", "predict")
 
+HELP = """\
+usage: flatplay train [fit|validate|test|predict] --config FILE [--SECTION.KEY VALUE ...]
 
+Train a reward model with Lightning (LightningCLI); "fit" is implied when no subcommand is given.
 
-class TrainCLI(LightningCLI):
-    """LightningCLI with flatplay's defaults: CSV logs under runs/train, the last checkpoint kept
-    (``--checkpoint.*`` configures it), and checkpoint files written atomically."""
+  flatplay train --config configs/train/flatnet_04.yaml                 train (fit)
+  flatplay train validate --config X.yaml --ckpt_path CKPT              held-out accuracy / entropies
+  flatplay train fit --config X.yaml --ckpt_path .../last.ckpt          resume a run
+  flatplay train fit --config X.yaml --print_config                     the full resolved config
 
-    def add_arguments_to_parser(self, parser) -> None:
-        from lightning.pytorch.callbacks import ModelCheckpoint
+Common options (every key of a config file can be set this way):
+  --config FILE              a config file (configs/train/*.yaml)
+  --model.KEY / --data.KEY   model and DataModule arguments, e.g. --model.kappa 0.4
+  --trainer.KEY              Lightning Trainer arguments, e.g. --trainer.max_epochs 5,
+                             --trainer.accelerator gpu, --trainer.deterministic true
+  --checkpoint.KEY           the ModelCheckpoint (last.ckpt is kept; with no monitor it is a link
+                             to the latest checkpoint, so one file is written)
+  --threads N                CPU threads for torch; with --trainer.deterministic true it defaults
+                             to 1, so the result does not depend on the machine's thread count
+  --seed_everything N        seed of every generator (configs set 0)
 
-        parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
-        parser.set_defaults({"checkpoint.save_last": True})
+Output: CSV logs, config.yaml and checkpoints/ under runs/train/NAME/version_N (relative to the
+current directory; --trainer.logger.init_args.save_dir DIR moves it). The run directory is printed
+at the start, the checkpoint path at the end. Every .ckpt is a scorer spec; `flatplay export CKPT
+OUT.safetensors` makes the portable file.
 
-    def instantiate_classes(self) -> None:
-        """Report a user mistake in a model/data argument as one line (jsonargparse wraps it)."""
-        from flatplay.errors import FlatplayError
-
-        try:
-            super().instantiate_classes()
-        except Exception as e:  # noqa: BLE001 - unwrap to the FlatplayError if there is one
-            cause: BaseException | None = e
-            while cause is not None and not isinstance(cause, FlatplayError):
-                cause = cause.__cause__ or cause.__context__
-            if cause is None:
-                raise
-            raise cause from None
-
-    def instantiate_trainer(self, **kwargs):
-        from lightning.pytorch.plugins.io import TorchCheckpointIO
-
-        from train.checkpoint_io import AtomicCheckpointIO
-
-        trainer = super().instantiate_trainer(**kwargs)
-        if type(trainer.strategy.checkpoint_io) is TorchCheckpointIO:  # the user chose none of their own
-            trainer.strategy.checkpoint_io = AtomicCheckpointIO()
-        return trainer
-
-
-def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
-    import train  # noqa: F401  (makes FlatnetModule etc. resolvable by short name)
-    from jsonargparse import lazy_instance
-    from lightning.pytorch.loggers import CSVLogger
-
-    defaults = {"logger": lazy_instance(CSVLogger, save_dir="runs/train"), "log_every_n_steps": 10}
-    return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run,
-                    trainer_defaults=defaults, save_config_kwargs={"overwrite": True},
-                    parser_kwargs={"prog": "flatplay train"})
+`flatplay train fit --help` lists every option (it loads Lightning, a few seconds)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in SUBCOMMANDS + ("-h", "--help"):
+    if not argv or argv[0] in ("-h", "--help"):
+        print(HELP)
+        return 0
+    if argv[0] not in SUBCOMMANDS:
         argv = ["fit", *argv]
-    import os
-    import warnings
+    from train.lightning_cli import run
 
-    # Lightning 2.6 calls jsonargparse APIs that jsonargparse 4.49+ deprecates: not the user's concern
-    os.environ.setdefault("JSONARGPARSE_DEPRECATION_WARNINGS", "off")
-    with warnings.catch_warnings():  # flatplay passes its own argv on purpose
-        warnings.filterwarnings("ignore", message=".*args parameter is intended.*")
-        make_cli(argv)
+    run(argv)
     return 0
 
 

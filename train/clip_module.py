@@ -9,7 +9,8 @@ The prompt of category c is ``prefix + c + suffix``.
 The open_clip model is ``self.net``; ``freeze_text`` keeps the text tower fixed (its prompt
 embeddings are then computed once), ``train_last_k`` trains only the last k vision blocks (plus
 the final norm and projection). Precision (``bf16-mixed``, ``16-mixed``) and DDP come from the
-Trainer. Checkpoints carry ``checkpoint["flatplay"]`` (kind "openclip"), loadable by ``load_scorer``.
+Trainer. Checkpoints carry ``checkpoint["flatplay"]`` (kind "openclip", written by
+``flatplay.scorers.checkpoint.scorer_metadata``), loadable by ``load_scorer``.
 """
 
 from __future__ import annotations
@@ -21,9 +22,12 @@ import torch
 import torch.nn.functional as F
 
 from flatplay.errors import ConfigError, check
-from train.flatnet_module import _train_config
+from flatplay.scorers import load_scorer
+from flatplay.scorers.checkpoint import scorer_metadata
+from flatplay.scorers.preprocess import to_clip_tensor
+from train.flatnet_module import train_config, training_context
 from train.losses import regularized_loss
-from train.metrics import validation_metrics
+from train.metrics import VAL_SETS, validation_metrics
 
 
 class ClipFinetuneModule(L.LightningModule):
@@ -47,8 +51,6 @@ class ClipFinetuneModule(L.LightningModule):
         check(kappa >= 0, f"kappa must be >= 0, got {kappa}")
         check(train_last_k is None or train_last_k >= 0, f"train_last_k must be >= 0, got {train_last_k}")
         self.save_hyperparameters()
-        from flatplay.scorers import load_scorer
-
         check(model.startswith("openclip:"), f"model must be an openclip:... spec, got {model!r}")
         scorer = load_scorer(model)  # the same factory as inference: weights, config, preprocessing
         self.net = scorer.model.train()
@@ -59,6 +61,7 @@ class ClipFinetuneModule(L.LightningModule):
         self.image_size = int(scorer.input_size[0])
         self.categories: list[str] | None = list(categories) if categories else None
         self.render: dict[str, Any] | None = None
+        self.training_context: dict[str, Any] = {}  # data and trainer settings, recorded in setup
         self._text_cache: torch.Tensor | None = None
         self._freeze()
 
@@ -86,7 +89,8 @@ class ClipFinetuneModule(L.LightningModule):
                     part.requires_grad_(True)
 
     def setup(self, stage: str) -> None:
-        dm = getattr(self.trainer, "datamodule", None)
+        dm = self.trainer.datamodule  # setup runs inside a Trainer; datamodule is None without one
+        self.training_context = training_context(self.trainer)
         if dm is not None:
             if self.categories is None:
                 self.categories = list(dm.categories)
@@ -113,8 +117,6 @@ class ClipFinetuneModule(L.LightningModule):
 
     def to_input(self, images: torch.Tensor) -> torch.Tensor:
         """uint8 ``[N, h, w, 3]`` -> the model's normalised input (the scorer's own preprocessing)."""
-        from flatplay.scorers.preprocess import to_clip_tensor
-
         return to_clip_tensor(images, self.image_size, self.clip_mean, self.clip_std, self.device)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
@@ -130,10 +132,11 @@ class ClipFinetuneModule(L.LightningModule):
         return parts["loss"]
 
     def validation_step(self, batch, batch_idx, dataloader_idx: int = 0):
-        images, target, _ = batch
-        dm = getattr(self.trainer, "datamodule", None)
-        sets = [k for k in ("val_tp", "val_fp") if dm is None or k in dm._tensors]
-        idx = ("val_tp", "val_fp").index(sets[dataloader_idx])
+        images, target, labelled = batch
+        # which held-out set this is, from the batch itself (the data may have no labelled images, so
+        # the loader index alone does not say): labelled images are true positives, random renders
+        # false positives
+        idx = VAL_SETS.index("tp" if bool(labelled.all()) else "fp")
         self.log_dict(validation_metrics(self(images), target, idx), prog_bar=True, add_dataloader_idx=False,
                       batch_size=len(images))
 
@@ -144,13 +147,11 @@ class ClipFinetuneModule(L.LightningModule):
 
     # --- checkpoint ------------------------------------------------------------------------------
     def scorer_metadata(self) -> dict[str, Any]:
-        return {"format": "flatplay-scorer", "version": 1, "kind": "openclip",
-                "architecture": {"model_name": self.model_name, "model_cfg": self.model_cfg},
-                "categories": list(self.categories or []),
-                "prompts": {"prefix": self.hparams.prefix, "suffix": self.hparams.suffix},
-                "render": self.render,
-                "normalization": {"mean": self.clip_mean, "std": self.clip_std},
-                "train_config": _train_config(self)}
+        """The checkpoint metadata (``flatplay.scorers.checkpoint.scorer_metadata``, kind "openclip")."""
+        return scorer_metadata(
+            "openclip", {"model_name": self.model_name, "model_cfg": self.model_cfg}, list(self.categories or []),
+            prompts={"prefix": self.hparams.prefix, "suffix": self.hparams.suffix}, render=self.render,
+            normalization={"mean": self.clip_mean, "std": self.clip_std}, train_config=train_config(self))
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["flatplay"] = self.scorer_metadata()

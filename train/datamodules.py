@@ -12,23 +12,31 @@ images (true positives, index 0) and held-out random renders (false positives, i
   soft targets; the training ``target`` then is a float ``[N, C]`` matrix (one-hot for digits,
   uniform for random images, the scrambled mix for scrambled digits; :func:`train.losses.regularized_loss`).
 - :class:`ClipRendersDataModule` (CLIP): uint8 renders at the model's input size (grid digits or
-  glyphs, Tangram figures with whole-figure augmentations, or a user ImageFolder); the module
-  normalises them with the CLIP model's own statistics.
+  glyphs, Tangram figures with whole-figure augmentations, the true creations of any env of the
+  env table, or a user ImageFolder); the module normalises them with the CLIP model's own statistics.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
+import cv2
 import lightning as L
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, TensorDataset
 
+from flatplay.data.arrangements import render_in_chunks
+from flatplay.data.grid import grid_dataset, render_grid, source_categories
+from flatplay.data.mnist import has_split
+from flatplay.data.scrambled import scrambled_digits
+from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
+from flatplay.figures import augment_figure, figure_names, figure_state
+from flatplay.images import read_image
+from flatplay.scorers.preprocess import to_flatnet_tensor
 
 FLATNET_NORMALIZATION = {"mean": [0.5], "std": [0.5]}
 
@@ -87,18 +95,14 @@ class DigitsGridDataModule(L.LightningDataModule):
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
         self.save_hyperparameters()
         self.core = make_core("shapegrid", **(env_params or {}))
-        from flatplay.data.grid import load_source
-
         if source.startswith("mnist:"):
-            from flatplay.data.mnist import has_split
-
             check(Path(source[6:]).is_dir(), f"source: MNIST folder {source[6:]} does not exist",
                   FlatplayError)
             check(has_split(source[6:], "train"), f"source: {source[6:]} lacks train-images-idx3-ubyte[.gz] "
                   "or train-labels-idx1-ubyte[.gz]", FlatplayError)
-        self.categories = (load_source(source)[2] if source != "glyphs"
-                           else __import__("flatplay.data.glyphs", fromlist=["x"]).GLYPH_CATEGORIES)
+        self.categories = source_categories(source)
         self._tensors: dict[str, list[torch.Tensor]] = {}
+        self._grids: dict = {}  # registered datasets of this module (grid_dataset's cache)
 
     @property
     def num_classes(self) -> int:
@@ -114,35 +118,30 @@ class DigitsGridDataModule(L.LightningDataModule):
                 "normalization": self.normalization}
 
     def to_input(self, images: np.ndarray) -> torch.Tensor:
-        from flatplay.scorers.preprocess import to_flatnet_tensor
-
         n = self.normalization
         return to_flatnet_tensor(images, self.hparams.input_size, n["mean"], n["std"], "cpu")
 
-    def _labelled(self, split: str, indices: np.ndarray | None = None) -> list[torch.Tensor]:
-        from flatplay.data.grid import grid_dataset, render_grid
-
+    def _grid(self, split: str = "train"):
+        """The labelled source registered to the env grid (once per split for this module)."""
         h = self.hparams
-        ds = grid_dataset(h.source, h.env_params, split=split, threshold_ratio=h.threshold_ratio,
-                          skeletonize=h.skeletonize, glyphs_per_class=h.glyphs_per_class, seed=h.seed)
+        return grid_dataset(h.source, h.env_params, split=split, threshold_ratio=h.threshold_ratio,
+                            skeletonize=h.skeletonize, glyphs_per_class=h.glyphs_per_class, seed=h.seed,
+                            cache=self._grids)
+
+    def _labelled(self, split: str, indices: np.ndarray | None = None) -> list[torch.Tensor]:
+        ds = self._grid(split)
         idx = np.arange(len(ds)) if indices is None else indices
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, ds.cells[idx], ds.values[idx])])
         return _batch(x, ds.labels[idx])
 
     def _random(self, n: int, seed: int) -> list[torch.Tensor]:
-        from flatplay.data.arrangements import render_in_chunks
-
         states = self.core.reset(np.random.default_rng(seed), n)
         return _batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None)
 
     def _scrambled(self, split: str, indices: np.ndarray | None, n: int, seed: int) -> list[torch.Tensor]:
         """``[x, soft target [n, C], labelled False]``: scrambled copies of the training digits."""
-        from flatplay.data.grid import grid_dataset, render_grid
-        from flatplay.data.scrambled import scrambled_digits
-
         h = self.hparams
-        ds = grid_dataset(h.source, h.env_params, split=split, threshold_ratio=h.threshold_ratio,
-                          skeletonize=h.skeletonize, glyphs_per_class=h.glyphs_per_class, seed=h.seed)
+        ds = self._grid(split)
         idx = np.arange(len(ds)) if indices is None else indices
         p = self.core.params
         cells, values, targets, _ = scrambled_digits(ds.cells[idx], ds.labels[idx], n, self.num_classes,
@@ -162,18 +161,12 @@ class DigitsGridDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if self._tensors:
             return
-        from flatplay.data.digits import split_indices
-        from flatplay.data.grid import grid_dataset
-
         h = self.hparams
-        mnist_test = h.source.startswith("mnist:") and __import__(
-            "flatplay.data.mnist", fromlist=["x"]).has_split(h.source[6:], "test")
-        if mnist_test:
+        if h.source.startswith("mnist:") and has_split(h.source[6:], "test"):
             tr = None
             train_lab, val_lab = self._labelled("train"), self._labelled("test")
         else:
-            n = len(grid_dataset(h.source, h.env_params, threshold_ratio=h.threshold_ratio, skeletonize=h.skeletonize,
-                                 glyphs_per_class=h.glyphs_per_class, seed=h.seed))
+            n = len(self._grid())
             tr, va = split_indices(n, h.val_fraction, h.seed)
             train_lab, val_lab = self._labelled("train", tr), self._labelled("train", va)
         parts = [train_lab] + ([self._random(h.random_size, h.seed + 1)] if h.random_size else [])
@@ -195,33 +188,38 @@ class ClipRendersDataModule(L.LightningDataModule):
     Args:
         labelled: ``"digits"`` | ``"mnist:PATH"`` | ``"glyphs"`` (registered to ShapeGridWorld; needs
             ``env="shapegrid"``), ``"figures"`` (the Tangram figure library with whole-figure
-            augmentations; needs ``env="tangram"``), ``"folder:PATH"`` (an ImageFolder: one
-            sub-folder per category, its name is the category), or ``"none"`` (random renders only;
-            then ``categories`` must be given).
+            augmentations; needs ``env="tangram"``), ``"creations"`` (``creations_size`` true
+            creations of the env's training split, ``core.true_creations``, labelled by
+            ``core.creation_categories()``: any env that knows its creations), ``"folder:PATH"`` (an
+            ImageFolder: one sub-folder per category, its name is the category), or ``"none"``
+            (random renders only; then ``categories`` must be given).
         categories: category names; default: those of ``labelled``.
-        env, env_params: the environment whose renders (and reset distribution) are used.
+        env, env_params: the environment whose renders (and reset distribution) are used; any env
+            of the env table (:func:`flatplay.envs.env_names`).
         random_size: random renders with uniform targets in training.
         image_size: side the renders are resized to (the CLIP model's input size).
         figure_augmentations: augmented copies per Tangram figure; ``max_shift`` (canvas units)
             and ``max_rotation`` (units of pi) bound the whole-figure translation and rotation.
+        creations_size: how many true creations ``labelled="creations"`` draws.
     """
 
     def __init__(self, labelled: str = "digits", categories: list[str] | None = None, env: str = "shapegrid",
                  env_params: dict[str, Any] | None = None, random_size: int = 1000, val_fraction: float = 0.2,
                  val_random: int = 200, image_size: int = 224, glyphs_per_class: int = 20,
                  figure_augmentations: int = 16, max_shift: float = 0.05, max_rotation: float = 0.1,
-                 batch_size: int = 32, num_workers: int = 0, seed: int = 0):
+                 batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200):
         super().__init__()
-        check(env in ("shapegrid", "tangram"), f"env must be 'shapegrid' or 'tangram', got {env!r}")
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
+        check(creations_size >= 1, f"creations_size must be >= 1, got {creations_size}")
         grid = labelled in ("digits", "glyphs") or labelled.startswith("mnist:")
+        check(grid or labelled in ("figures", "creations", "none") or labelled.startswith("folder:"),
+              f"labelled must be 'digits', 'mnist:PATH', 'glyphs', 'figures', 'creations', 'folder:PATH' or "
+              f"'none', got {labelled!r}")
+        self.core = make_core(env, **(env_params or {}))
         check(not grid or env == "shapegrid", f"labelled={labelled!r} is drawn on ShapeGridWorld: set env='shapegrid'")
         check(labelled != "figures" or env == "tangram", "labelled='figures' is drawn in Tangram: set env='tangram'")
-        check(grid or labelled in ("figures", "none") or labelled.startswith("folder:"),
-              f"labelled must be 'digits', 'mnist:PATH', 'glyphs', 'figures', 'folder:PATH' or 'none', got {labelled!r}")
         self.save_hyperparameters()
-        self.core = make_core(env, **(env_params or {}))
         self.categories = list(categories) if categories else self._default_categories()
         check(len(self.categories) >= 2, "categories: need at least two categories")
         self._tensors: dict[str, list[torch.Tensor]] = {}
@@ -231,15 +229,12 @@ class ClipRendersDataModule(L.LightningDataModule):
         if lab == "none":
             raise ConfigError("categories must be given when labelled='none'")
         if lab == "figures":
-            from flatplay.figures import figure_names
-
-            return list(figure_names())
+            return figure_names()
+        if lab == "creations":
+            return list(self.core.creation_categories())
         if lab.startswith("folder:"):
             return sorted(p.name for p in _folder(lab[7:]).iterdir() if p.is_dir())
-        from flatplay.data.grid import load_source
-
-        return list(__import__("flatplay.data.glyphs", fromlist=["x"]).GLYPH_CATEGORIES if lab == "glyphs"
-                    else load_source(lab)[2])
+        return source_categories(lab)
 
     @property
     def num_classes(self) -> int:
@@ -251,8 +246,6 @@ class ClipRendersDataModule(L.LightningDataModule):
         return {"categories": list(self.categories), "render": render}
 
     def _resize(self, images: np.ndarray) -> np.ndarray:
-        import cv2
-
         s = self.hparams.image_size
         if images.shape[1:3] == (s, s):
             return images
@@ -266,10 +259,10 @@ class ClipRendersDataModule(L.LightningDataModule):
             return np.zeros((0, h.image_size, h.image_size, 3), np.uint8), np.zeros(0, np.int64)
         if lab == "figures":
             return self._figure_images()
+        if lab == "creations":
+            return self._creation_images()
         if lab.startswith("folder:"):
             return _read_image_folder(lab[7:], self.categories, h.image_size)
-        from flatplay.data.grid import grid_dataset, render_grid
-
         ds = grid_dataset(lab, h.env_params, glyphs_per_class=h.glyphs_per_class, seed=h.seed)
         index = {c: i for i, c in enumerate(ds.categories)}
         missing = [c for c in self.categories if c not in index]
@@ -280,8 +273,6 @@ class ClipRendersDataModule(L.LightningDataModule):
         return images, np.array([remap[int(l)] for l in ds.labels[keep]], dtype=np.int64)
 
     def _figure_images(self) -> tuple[np.ndarray, np.ndarray]:
-        from flatplay.figures import figure_state
-
         h = self.hparams
         rng = np.random.default_rng(h.seed)
         states, labels = [], []
@@ -294,9 +285,18 @@ class ClipRendersDataModule(L.LightningDataModule):
                 labels.append(label)
         return self._resize(self.core.render(np.stack(states))), np.array(labels, dtype=np.int64)
 
-    def _random(self, n: int, seed: int) -> list[torch.Tensor]:
-        from flatplay.data.arrangements import render_in_chunks
+    def _creation_images(self) -> tuple[np.ndarray, np.ndarray]:
+        """The env's true creations of its training split whose label is one of the categories."""
+        h = self.hparams
+        states, names = self.core.true_creations(np.random.default_rng(h.seed), h.creations_size, split="train")
+        index = {c: i for i, c in enumerate(self.categories)}
+        keep = [k for k, name in enumerate(names) if name in index]
+        check(keep, f"labelled='creations': no true creation of env {h.env!r} is one of the categories "
+                    f"{self.categories}")
+        images = np.concatenate([self._resize(im) for im in render_in_chunks(self.core, np.asarray(states)[keep])])
+        return images, np.array([index[names[k]] for k in keep], dtype=np.int64)
 
+    def _random(self, n: int, seed: int) -> list[torch.Tensor]:
         states = self.core.reset(np.random.default_rng(seed), n)
         images = [self._resize(im) for im in render_in_chunks(self.core, states)] if n else [self._resize(
             np.zeros((0, *self.core.image_shape), np.uint8))]
@@ -305,8 +305,6 @@ class ClipRendersDataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if self._tensors:
             return
-        from flatplay.data.digits import split_indices
-
         h = self.hparams
         images, labels = self._labelled_images()
         parts_train, val_tp = [], None
@@ -331,22 +329,6 @@ class ClipRendersDataModule(L.LightningDataModule):
         return [_loader(self._tensors[k], h.batch_size, False, h.num_workers, h.seed) for k in keys]
 
 
-def augment_figure(state: np.ndarray, rng: np.random.Generator, max_shift: float, max_rotation: float) -> np.ndarray:
-    """A whole-figure augmentation of a Tangram state [30]: every pivot is rotated by one small
-    angle (units of pi, about the figure's mean pivot) and shifted by one small offset; every
-    piece's angle turns with it, so the figure stays rigid."""
-    out = np.array(state, dtype=np.float64)
-    pieces = out[:28].reshape(7, 4)
-    theta = rng.uniform(-max_rotation, max_rotation)
-    c, s = math.cos(math.pi * theta), math.sin(math.pi * theta)
-    centre = pieces[:, :2].mean(axis=0)
-    rel = pieces[:, :2] - centre
-    pieces[:, :2] = centre + rel @ np.array([[c, s], [-s, c]]) + rng.uniform(-max_shift, max_shift, size=2)
-    pieces[:, 2] += theta
-    out[:28] = pieces.reshape(-1)
-    return out
-
-
 def _folder(path: str) -> Path:
     folder = Path(path)
     if not folder.is_dir():
@@ -356,18 +338,15 @@ def _folder(path: str) -> Path:
 
 def _read_image_folder(path: str, categories: list[str], size: int) -> tuple[np.ndarray, np.ndarray]:
     """An ImageFolder: ``PATH/<category>/*.png|jpg``; returns RGB ``uint8 [N, size, size, 3]`` and labels."""
-    import cv2
-
     folder = _folder(path)
     images, labels = [], []
     for label, name in enumerate(categories):
         sub = folder / name
-        files = sorted(f for f in sub.glob("*") if f.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp")) \
+        files = sorted(f for f in sub.glob("*") if f.suffix.lower() in (".png", ".jpg", ".jpeg", ".gif", ".bmp")) \
             if sub.is_dir() else []
         check(files, f"labelled: {sub} has no images (.png/.jpg) for category {name!r}", FlatplayError)
         for f in files:
-            im = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            check(im is not None, f"labelled: cannot read image {f}", FlatplayError)
-            images.append(cv2.resize(cv2.cvtColor(im, cv2.COLOR_BGR2RGB), (size, size), interpolation=cv2.INTER_AREA))
+            im = read_image(f, "rgb", what="labelled")  # flatplay.images: alpha on white, 16-bit by 65535
+            images.append(cv2.resize(im, (size, size), interpolation=cv2.INTER_AREA))
             labels.append(label)
     return np.stack(images), np.array(labels, dtype=np.int64)

@@ -16,7 +16,7 @@ from flatplay.errors import FlatplayError
 
 def export(ckpt: str | Path, out: str | Path) -> Path:
     """Write ``out`` from the Lightning checkpoint ``ckpt``; returns ``out``."""
-    from flatplay.scorers.checkpoint import read_checkpoint, save_export
+    from flatplay.scorers.checkpoint import read_checkpoint, save_export  # torch: keeps `export --help` light
 
     ckpt, out = Path(ckpt), Path(out)
     if not ckpt.is_file():

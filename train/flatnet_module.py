@@ -7,21 +7,23 @@ Table E.1) + cross-entropy to the uniform target on random arrangements. Adam, l
 
 The network is ``self.net`` (``flatplay.scorers.flatnet.build_flatnet``), so a checkpoint's
 ``state_dict`` keys start with ``net.``; ``on_save_checkpoint`` adds ``checkpoint["flatplay"]``,
-the metadata of docs/INTERFACES.md, so every ``.ckpt`` loads through ``flatplay.scorers.load_scorer``.
+the metadata written by ``flatplay.scorers.checkpoint.scorer_metadata`` (the function whose output
+``load_scorer`` reads), so every ``.ckpt`` loads through ``flatplay.scorers.load_scorer``.
 """
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import lightning as L
 import torch
 
 from flatplay.errors import check
+from flatplay.scorers.checkpoint import scorer_metadata
+from flatplay.scorers.flatnet import ARCHS, build_flatnet
 from train.losses import regularized_loss
 from train.metrics import validation_metrics
-
-ARCHS = ("compact", "flatnetlite", "flatnet")
 
 
 class FlatnetModule(L.LightningModule):
@@ -43,17 +45,17 @@ class FlatnetModule(L.LightningModule):
         self.save_hyperparameters()
         self.net: torch.nn.Module | None = None
         self.data_meta: dict[str, Any] = {}
+        self.training_context: dict[str, Any] = {}  # data and trainer settings, recorded in setup
         if num_classes is not None:
             self._build(num_classes, input_size)
 
     def _build(self, num_classes: int, input_size: int) -> None:
-        from flatplay.scorers.flatnet import build_flatnet
-
         self.hparams.num_classes = int(num_classes)
         self.net = build_flatnet(self.hparams.arch, int(num_classes), int(input_size))
 
     def setup(self, stage: str) -> None:
-        dm = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
+        dm = self.trainer.datamodule  # setup runs inside a Trainer; datamodule is None without one
+        self.training_context = training_context(self.trainer)
         if dm is None:
             check(self.net is not None, "FlatnetModule: num_classes must be given when training without a DataModule")
             return
@@ -85,15 +87,14 @@ class FlatnetModule(L.LightningModule):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
 
     def scorer_metadata(self) -> dict[str, Any]:
-        """The checkpoint metadata of docs/INTERFACES.md."""
-        meta = dict(self.data_meta)
-        return {"format": "flatplay-scorer", "version": 1, "kind": "flatnet",
-                "architecture": {"arch": self.hparams.arch, "input_size": int(self.hparams.input_size),
-                                 "num_classes": int(self.hparams.num_classes)},
-                "categories": meta.get("categories", [str(i) for i in range(self.hparams.num_classes)]),
-                "render": meta.get("render"),
-                "normalization": meta.get("normalization", {"mean": [0.5], "std": [0.5]}),
-                "train_config": _train_config(self)}
+        """The checkpoint metadata (``flatplay.scorers.checkpoint.scorer_metadata``, kind "flatnet")."""
+        meta = self.data_meta
+        return scorer_metadata(
+            "flatnet", {"arch": self.hparams.arch, "input_size": int(self.hparams.input_size),
+                        "num_classes": int(self.hparams.num_classes)},
+            meta.get("categories", [str(i) for i in range(self.hparams.num_classes)]),
+            render=meta.get("render"), normalization=meta.get("normalization", {"mean": [0.5], "std": [0.5]}),
+            train_config=train_config(self))
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["flatplay"] = self.scorer_metadata()
@@ -106,18 +107,19 @@ class FlatnetModule(L.LightningModule):
         self.data_meta = {k: meta[k] for k in ("categories", "render", "normalization") if k in meta}
 
 
-def _train_config(module: L.LightningModule) -> dict[str, Any]:
-    """Plain-data record of how the model was trained (model and data hyperparameters)."""
-    import json
+def training_context(trainer: L.Trainer) -> dict[str, Any]:
+    """Plain-data record of the data module and trainer settings a module is trained with."""
+    dm = trainer.datamodule
+    context = {"data": {"class": type(dm).__name__, **_plain(dm.hparams)}} if dm is not None else {}
+    context["trainer"] = {"max_epochs": trainer.max_epochs, "precision": str(trainer.precision)}
+    return context
 
-    def plain(d):
-        return json.loads(json.dumps(dict(d), default=str))
 
-    config = {"model": {"class": type(module).__name__, **plain(module.hparams)}}
-    trainer = module._trainer
-    dm = getattr(trainer, "datamodule", None) if trainer is not None else None
-    if dm is not None:
-        config["data"] = {"class": type(dm).__name__, **plain(dm.hparams)}
-    if trainer is not None:
-        config["trainer"] = {"max_epochs": trainer.max_epochs, "precision": str(trainer.precision)}
-    return config
+def train_config(module: L.LightningModule) -> dict[str, Any]:
+    """Plain-data record of how the model was trained: the model's hyperparameters and the
+    ``training_context`` its ``setup`` recorded (empty when it never ran inside a Trainer)."""
+    return {"model": {"class": type(module).__name__, **_plain(module.hparams)}, **module.training_context}
+
+
+def _plain(d) -> dict[str, Any]:
+    return json.loads(json.dumps(dict(d), default=str))

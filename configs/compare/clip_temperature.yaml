@@ -4,14 +4,14 @@
 # The spec needs local weights (no download): pass your own, e.g.
 #   flatplay compare --config configs/compare/clip_temperature.yaml \
 #     --models.0.spec openclip:ViT-L-14:/path/to/open_clip_pytorch_model.bin ... --out runs/compare/clip_tau
-# or replace `spec` in every entry below (YAML anchors keep it in one place).
+# or replace `spec` in the first entry below: the others refer to it by YAML anchor (&clip / *clip),
+# and so they do to its categories and prompts.
 env: {name: tangram, params: {}}
-anchors:                                # YAML anchors only (ignored by compare)
-  clip: &clip openclip:ViT-L-14:openai    # Section 2.2.1: ViT-L/14
-  categories: &categories ["house", "bird", "tree", "horse", "rabbit", "goat", "shirt", "chair", "swan", "goose", "camel", "teapot", "hammer", "boot", "key", "gun", "apple", "car", "guitar", "flower", "heart"]
-  prompts: &prompts {prefix: "a tangram of a ", suffix: ""}
 models:
-  - {spec: *clip, label: "tau 0.005", categories: *categories, reward: {tau: 0.005, prompts: *prompts}}
+  - spec: &clip openclip:ViT-L-14:openai    # Section 2.2.1: ViT-L/14
+    label: "tau 0.005"
+    categories: &categories ["house", "bird", "tree", "horse", "rabbit", "goat", "shirt", "chair", "swan", "goose", "camel", "teapot", "hammer", "boot", "key", "gun", "apple", "car", "guitar", "flower", "heart"]
+    reward: {tau: 0.005, prompts: &prompts {prefix: "a tangram of a ", suffix: ""}}
   - {spec: *clip, label: "tau 0.01", categories: *categories, reward: {tau: 0.01, prompts: *prompts}}
   - {spec: *clip, label: "tau 0.0125", categories: *categories, reward: {tau: 0.0125, prompts: *prompts}}
   - {spec: *clip, label: "tau 0.015", categories: *categories, reward: {tau: 0.015, prompts: *prompts}}

@@ -18,8 +18,13 @@
 #   as their top class (strokes of a 2, a ring for 0), against one of five before. Power 1 (linear
 #   weight) read 2-3 of 5 ("6" on seed 4 was scattered); 6000 scrambled with power 2 read 2-3 of 5.
 #   Caveat: three of the five seeds make a "2" (less class variety than before).
-# Made by scripts/make_builtin.sh:  flatplay train --config configs/train/digits_builtin.yaml
+# Made by scripts/make_builtin.sh (which rebuilds it and compares it byte for byte with the shipped file):
+#   flatplay train --config configs/train/digits_builtin.yaml
+# Deterministic: one seed for every generator (seed_everything, workers included; the DataModule's
+# shuffling generator uses data.seed), deterministic algorithms (trainer.deterministic) and one torch
+# thread (threads; CPU sums split by thread, so 1 vs 2 threads gave different weights).
 seed_everything: 0
+threads: 1
 model:
   class_path: train.FlatnetModule
   init_args:
@@ -40,6 +45,7 @@ data:
     seed: 0
 trainer:
   max_epochs: 12
+  deterministic: true       # torch.use_deterministic_algorithms(True)
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs/train, name: digits_builtin}

@@ -27,6 +27,9 @@ import numpy as np
 
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError
+from flatplay.images import read_image
+from flatplay.rewards.semantics import DEFAULT_BASELINE, SemanticsReward, is_embedding_scorer
+from flatplay.scorers import PRECISIONS, load_scorer
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
         "normalised entropy and the top class."))
     p.add_argument("spec", help="reward model: a .ckpt/.safetensors file, openclip:MODEL:PRETRAINED, "
                                 "openclip:local-dir:PATH or builtin:NAME")
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, ...)")
+    p.add_argument("images", nargs="+", metavar="IMAGE",
+                   help="image files (PNG, JPEG, GIF; transparency is composited on white)")
     cats = p.add_mutually_exclusive_group()
     cats.add_argument("--categories", help="comma-separated categories, e.g. 'house,tree,dog'")
     cats.add_argument("--categories-file", help="a file with one category per line")
@@ -51,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--image-baseline", default=None,
                    help="image baseline i_b for --beta-i (default: a blank white image)")
     p.add_argument("--device", default="cpu")
-    p.add_argument("--precision", default="fp32", choices=("fp32", "bf16", "fp16"))
+    p.add_argument("--precision", default="fp32", choices=tuple(PRECISIONS))
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
                    help="print the results as JSON (or write them to PATH)")
@@ -76,25 +80,6 @@ def read_categories(args: argparse.Namespace) -> list[str] | None:
     return None
 
 
-def read_image(path: str) -> np.ndarray:
-    """An image file as ``uint8 [h, w, 3]``."""
-    import imageio.v3 as iio
-
-    if not Path(path).is_file():
-        raise FlatplayError(f"IMAGE: {path} does not exist")
-    try:
-        a = np.asarray(iio.imread(path))
-    except Exception as e:  # the error types differ by image plugin
-        raise FlatplayError(f"IMAGE: cannot read {path} as an image ({str(e).splitlines()[0][:120]})") from None
-    if a.ndim == 2:
-        a = np.repeat(a[..., None], 3, axis=-1)
-    if a.ndim != 3 or a.shape[-1] not in (3, 4):
-        raise FlatplayError(f"IMAGE: {path} is not a single RGB or grey image (shape {a.shape})")
-    if a.dtype != np.uint8:
-        a = np.clip(np.round(a / (257.0 if a.max() > 255 else 1.0)), 0, 255).astype(np.uint8)
-    return np.ascontiguousarray(a[..., :3])
-
-
 def _tau(value: str | None) -> float | str | None:
     if value is None or value == "model":
         return value
@@ -108,11 +93,11 @@ def score_images(spec: str, paths: list[str], *, categories: list[str] | None = 
                  suffix: str = "", tau: float | str | None = None, alpha_l: float = 0.0, beta_i: float = 0.0,
                  baseline: str | None = None, baseline_mode: str = "text", image_baseline: str | None = None,
                  device: str = "cpu", precision: str = "fp32", batch_size: int = 256) -> dict[str, Any]:
-    """Score image files with ``spec``; returns the JSON-ready result (see :func:`main`)."""
-    from flatplay.rewards.semantics import DEFAULT_BASELINE, SemanticsReward, is_embedding_scorer
-    from flatplay.scorers import load_scorer
+    """Score image files with ``spec``; returns the JSON-ready result (see :func:`main`).
 
-    images = [read_image(p) for p in paths]  # read first: a typo in a path fails before a model loads
+    Images are read by :func:`flatplay.images.read_image` (alpha composited on white, 16-bit
+    scaled by 65535)."""
+    images = [read_image(p, "rgb", what="IMAGE") for p in paths]  # read first: a typo in a path fails before a model loads
     scorer = load_scorer(spec, device=device, precision=precision, batch_size=batch_size)
     if is_embedding_scorer(scorer) and not (categories or scorer.categories):
         raise ConfigError("--categories: a CLIP scorer needs categories (--categories a,b,c or --categories-file F)")

@@ -2,7 +2,7 @@
 
 Appendix E augments the digit data with "random arrangements of pixels, target-labeled with a
 uniform distribution" (Table E.1: R = 0, 10000 or 60000 of them). Here they come from the reset
-distribution of the environment the model will play in (ShapeGridWorld or Tangram, through
+distribution of the environment the model will play in (any env of the table, through
 :func:`flatplay.envs.make_core`), so they look exactly like what the planner shows the model.
 """
 
@@ -18,12 +18,6 @@ from flatplay.envs import make_core
 def uniform_targets(n: int, num_classes: int) -> np.ndarray:
     """``float32 [n, C]`` with every entry ``1 / C``: the target of a random image (Appendix E)."""
     return np.full((n, num_classes), 1.0 / num_classes, dtype=np.float32)
-
-
-def random_states(env: str, params: dict[str, Any] | None, n: int, seed: int) -> np.ndarray:
-    """``n`` states ``[n, D]`` from the reset distribution of ``env`` with ``params``, seeded."""
-    core = make_core(env, **(params or {}))
-    return core.reset(np.random.default_rng(seed), n)
 
 
 def render_in_chunks(core, states: np.ndarray, chunk: int = 512) -> Iterator[np.ndarray]:

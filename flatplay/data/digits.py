@@ -14,18 +14,8 @@ DIGIT_CATEGORIES = [str(d) for d in range(10)]
 
 def load_bundled_digits() -> tuple[np.ndarray, np.ndarray]:
     """``(images uint8 [1797, 8, 8], labels int64 [1797])`` from ``sklearn.datasets.load_digits``."""
-    from sklearn.datasets import load_digits
+    from sklearn.datasets import load_digits  # scikit-learn takes over a second to import: only when asked for
 
     bunch = load_digits()
     images = np.round(bunch.images * (255.0 / 16.0)).astype(np.uint8)
     return images, bunch.target.astype(np.int64)
-
-
-def split_indices(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Deterministic ``(train, held_out)`` index split of ``range(n)`` by ``seed``."""
-    from flatplay.errors import check
-
-    check(0.0 < val_fraction < 1.0, f"val_fraction must lie in (0, 1), got {val_fraction}")
-    order = np.random.default_rng(seed).permutation(n)
-    n_val = max(1, int(round(n * val_fraction)))
-    return np.sort(order[n_val:]), np.sort(order[:n_val])

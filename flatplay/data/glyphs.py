@@ -13,6 +13,9 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from flatplay.errors import FlatplayError, check
 
 GLYPH_CATEGORIES = list(string.digits + string.ascii_uppercase)
 
@@ -22,28 +25,22 @@ _FACES = ("DejaVuSans.ttf", "DejaVuSans-Bold.ttf", "DejaVuSans-Oblique.ttf", "De
 
 def font_paths() -> list[Path]:
     """The bundled matplotlib font files used for glyphs."""
-    import matplotlib
+    import matplotlib  # only its data path; importing it at the top would slow `import flatplay.data`
 
     folder = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
     paths = [folder / f for f in _FACES if (folder / f).is_file()]
     if not paths:
-        from flatplay.errors import FlatplayError
-
         raise FlatplayError(f"glyphs: no DejaVu fonts found in {folder}")
     return paths
 
 
 @lru_cache(maxsize=64)
 def _font(path: str, px: int):
-    from PIL import ImageFont
-
     return ImageFont.truetype(path, px)
 
 
 def draw_glyph(char: str, rng: np.random.Generator, size: int = 28, augment: bool = True) -> np.ndarray:
     """One glyph ``uint8 [size, size]``; with ``augment`` its face, scale, rotation, shift and stroke vary."""
-    from PIL import Image, ImageDraw
-
     paths = font_paths()
     big = 4 * size  # draw large, then rotate and shrink (smooth edges)
     face = str(paths[rng.integers(len(paths))] if augment else paths[0])
@@ -67,8 +64,6 @@ def draw_glyph(char: str, rng: np.random.Generator, size: int = 28, augment: boo
 def render_glyphs(n_per_class: int, seed: int = 0, size: int = 28, augment: bool = True,
                   categories: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(images uint8 [C * n_per_class, size, size], labels int64)``, class-major order, seeded."""
-    from flatplay.errors import check
-
     categories = GLYPH_CATEGORIES if categories is None else categories
     check(n_per_class >= 1, f"glyphs: n_per_class must be >= 1, got {n_per_class}")
     bad = [c for c in categories if len(c) != 1]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flatplay.atomic import write_bytes
 from flatplay.errors import FlatplayError
 
 _FILES = {"train": ("train-images-idx3-ubyte", "train-labels-idx1-ubyte"),
@@ -46,8 +47,6 @@ def read_idx(path: str | os.PathLike) -> np.ndarray:
 
 def write_idx(path: str | os.PathLike, array: np.ndarray) -> None:
     """Write ``array`` (uint8 or int8) as an IDX file, gzipped when ``path`` ends in ``.gz``."""
-    from flatplay.atomic import write_bytes
-
     array = np.ascontiguousarray(array)
     header = bytes([0, 0, _CODES[array.dtype], array.ndim]) + b"".join(
         int(d).to_bytes(4, "big") for d in array.shape)

@@ -4,15 +4,24 @@ A core is pure and batched: it holds only its frozen parameters, and every metho
 arrays. States are float64 arrays ``[..., D]`` (leading dimensions are batch dimensions); actions are
 float arrays ``[..., A]`` in ``[-1, 1]``. The stateful Gymnasium wrapper (:mod:`flatplay.envs.gym`) and
 the planner both drive the same core, so what the planner imagines is exactly what happens.
+
+Everything the rest of the library needs to know about an environment is asked of its core, never
+decided by its name: how many objects it has and how to put one in focus (the comparison's random
+rollouts, Fig. 3.4), which points the closeness reward (3.1) compares and which relabellings of them
+look the same, what a true creation is (held-out digits, library figures) and which parameters change
+what a render looks like. Methods a new environment must write are abstract; the rest have defaults
+(closeness and true creations: "this env has none", a ConfigError with one line).
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
+
+from flatplay.errors import ConfigError
 
 
 class EnvCore(abc.ABC):
@@ -31,8 +40,6 @@ class EnvCore(abc.ABC):
         known = [f.name for f in dataclasses.fields(self.params_cls)]
         unknown = sorted(set(overrides) - set(known))
         if unknown:
-            from flatplay.errors import ConfigError
-
             raise ConfigError(f"{self.title}: unknown parameter {unknown[0]!r} (known: {', '.join(known)})")
         if params is None:
             params = self.params_cls(**overrides)
@@ -117,6 +124,64 @@ class EnvCore(abc.ABC):
     def params_dict(self) -> dict[str, Any]:
         """Parameters as plain JSON-able data (for checkpoints and run configs)."""
         return _plain(dataclasses.asdict(self.params))
+
+    def as_state(self, values: Any, what: str = "state") -> np.ndarray:
+        """A state ``[D]`` from values a user gave (a config's target or initial state); ``what``
+        names them in the error. The default accepts exactly D values."""
+        state = np.asarray(values, dtype=np.float64).reshape(-1)
+        if state.size != self.state_dim:
+            raise ConfigError(f"{what} must have {self.state_dim} values, got {state.size}")
+        return state
+
+    # --- objects (the comparison's rollouts, Fig. 3.4) ---------------------------------------------
+    @property
+    @abc.abstractmethod
+    def n_objects(self) -> int:
+        """How many objects the agent moves (pixels, pieces, ...); ``focus`` takes 0 .. n_objects-1."""
+
+    @abc.abstractmethod
+    def focus(self, states: np.ndarray, i: Any) -> np.ndarray:
+        """``states [..., D]`` with object ``i`` (an int or an int array broadcasting to ``[...]``)
+        in focus and its persistency counter reset, so that the next step moves that object (what
+        a rollout that "moves object i" needs). A copy; the input is not changed."""
+
+    # --- closeness (3.1) -------------------------------------------------------------------------
+    def closeness_points(self, states: np.ndarray) -> np.ndarray:
+        """The points ``[..., K, d]`` the closeness reward (3.1) compares between a state and its
+        target (Tangram: the 23 true piece corners). Default: this env has none (ConfigError)."""
+        raise ConfigError(f"reward.closeness needs an env with target figures (closeness points); "
+                          f"{self.title} has none")
+
+    def closeness_groups(self) -> Sequence[np.ndarray]:
+        """Index arrays into the K closeness points, one per rigid object whose corners may be
+        relabelled by the object's symmetries (a square turned by 90 degrees looks the same); the
+        points of a group are the corners of a polygon in order. Points in no group are compared as
+        labelled. Default: none."""
+        return ()
+
+    def creation_state(self, name: str) -> np.ndarray:
+        """The state ``[D]`` of the named creation (a closeness target; Tangram: a library figure).
+        Default: this env has no named creations (ConfigError)."""
+        raise ConfigError(f"{self.title} has no named creations (target figures), got {name!r}")
+
+    # --- true creations (the comparison's true positives) ----------------------------------------
+    def creation_categories(self, **options: Any) -> list[str]:
+        """The labels true creations can have (ShapeGridWorld: the source's classes; Tangram: the
+        figure names). ``options`` as for ``true_creations``. Default: none."""
+        return []
+
+    def true_creations(self, rng: np.random.Generator, n: int, split: str = "heldout",
+                       **options: Any) -> tuple[np.ndarray, list[str]]:
+        """``(states [m, D], labels)``: up to ``n`` true creations of this env, drawn with ``rng``.
+
+        ``split``: ``"heldout"`` (never trained on: what the comparison scores) or ``"train"``.
+        ``options`` are the env's own choices of what a creation is (ShapeGridWorld: ``source``,
+        ``val_fraction``, ``split_seed``, ``threshold_ratio``, ``skeletonize``); an env ignores the
+        options it has no use for, so the comparison can pass the same settings to every env.
+        Default: this env has none (ConfigError).
+        """
+        raise ConfigError(f"{self.title} has no true creations (the comparison's true positives and "
+                          f"rollouts need them)")
 
 
 def _plain(obj: Any) -> Any:

@@ -79,11 +79,6 @@ def piece_vertices(poses: np.ndarray) -> np.ndarray:
     return transform(BASE_SHAPES, poses)
 
 
-def real_vertices(vertices: np.ndarray, piece: int) -> np.ndarray:
-    """The true corners ``[..., k, 2]`` of one piece from its padded vertices ``[..., 4, 2]``."""
-    return vertices[..., REAL_VERTEX[piece], :]
-
-
 def _normals(polys: np.ndarray) -> np.ndarray:
     edges = np.roll(polys, -1, axis=-2) - polys
     normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)

@@ -47,6 +47,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from flatplay.data.grid import source_categories, split_cells
 from flatplay.envs.actions import to_index, to_steps
 from flatplay.envs.core import EnvCore
 from flatplay.envs.gym import make_env_class
@@ -230,6 +231,11 @@ class ShapeGridCore(EnvCore):
         return (p.height * p.size, p.width * p.size, 3)
 
     @property
+    def n_objects(self) -> int:
+        """n_pixels, the number of objects."""
+        return self.n
+
+    @property
     def controllable(self) -> np.ndarray:
         """bool [n]: the objects the agent may move (Table A.2 ``control``)."""
         return self._controllable.copy()
@@ -270,6 +276,15 @@ class ShapeGridCore(EnvCore):
     def _fresh_focus(self, batch: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         first = 0 if self.params.persistency == 0 else self._ctrl[0]
         return np.full(batch, first, dtype=np.int64), np.zeros(batch, dtype=np.int64)
+
+    def focus(self, states: np.ndarray, i: Any) -> np.ndarray:
+        """States with object ``i`` in focus (``current = i``) and ``t = 0``; with persistency 0 every
+        object moves at once and the states come back unchanged (``current``, ``t`` stay 0)."""
+        out = np.array(states, dtype=np.float64)
+        if self.params.persistency > 0:
+            out[..., -2] = i
+            out[..., -1] = 0
+        return out
 
     # --- reset -----------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -478,6 +493,30 @@ class ShapeGridCore(EnvCore):
 
     def info_for(self, state: np.ndarray, valid: bool) -> dict[str, Any]:
         return {"valid": valid, "current": int(np.asarray(state)[-2])}
+
+    # --- true creations --------------------------------------------------------------------------
+    def creation_categories(self, source: str = "digits", **options: Any) -> list[str]:
+        """The classes of the labelled ``source`` (``"digits"``, ``"mnist:PATH"``: 0-9; ``"glyphs"``)."""
+        return source_categories(source)
+
+    def true_creations(self, rng: np.random.Generator, n: int, split: str = "heldout", *, source: str = "digits",
+                       val_fraction: float = 0.2, split_seed: int = 0, threshold_ratio: float = 0.0,
+                       skeletonize: bool = False, **options: Any) -> tuple[np.ndarray, list[str]]:
+        """Registered images of ``source`` (A.1.1) as states: ``min(n, N)`` of the ``split`` picked
+        with ``rng`` (in index order), each lit cell an object and the remaining objects on random
+        free cells (:meth:`state_from_cells`). ``"heldout"`` is the validation part of the split
+        training uses (:func:`flatplay.data.grid.split_cells`), so a model never trained on them."""
+        n = _int("n (number of creations)", n, 1)
+        cells, values, names = split_cells(self, split, source=source, val_fraction=val_fraction,
+                                           split_seed=split_seed, threshold_ratio=threshold_ratio,
+                                           skeletonize=skeletonize)
+        pick = np.sort(rng.choice(len(names), size=min(n, len(names)), replace=False))
+        states = []
+        for i in pick:
+            present = cells[i, :, 0] >= 0
+            v = values[i][present] if self.params.color else None
+            states.append(self.state_from_cells(cells[i][present], rng=rng, values=v))
+        return np.stack(states).astype(np.float64), [names[i] for i in pick]
 
 
 ShapeGridWorldEnv = make_env_class(ShapeGridCore, "ShapeGridWorldEnv")

@@ -33,6 +33,7 @@ from flatplay.envs.core import EnvCore
 from flatplay.envs.gym import make_env_class
 from flatplay.envs.params import Checker
 from flatplay.errors import FlatplayError
+from flatplay.figures import augment_figure, figure_names, figure_state
 
 POSE_DIM = 4
 STATE_DIM = geo.N_PIECES * POSE_DIM + 2
@@ -173,8 +174,6 @@ class TangramCore(EnvCore):
             state[:len(prm.initial_state)] = prm.initial_state
             self._check_layout(state, "initial_state")
             return state
-        from flatplay.figures import figure_state
-
         return figure_state(prm.initial_figure or "square").copy()
 
     def _check_layout(self, state: np.ndarray, name: str) -> None:
@@ -199,6 +198,30 @@ class TangramCore(EnvCore):
     @property
     def image_shape(self) -> tuple[int, int, int]:
         return (self.params.image_size, self.params.image_size, 3)
+
+    @property
+    def n_objects(self) -> int:
+        """The number of pieces in play (``pieces``; all seven by default)."""
+        return int(self.active.sum())
+
+    def focus(self, states: np.ndarray, i: Any) -> np.ndarray:
+        """States with the ``i``-th piece in play in focus (``current``) and ``t = 0``; with
+        persistency 0 all pieces move at once and the states come back unchanged."""
+        out = np.array(states, dtype=np.float64)
+        if self.params.persistency > 0:
+            out[..., -2] = np.flatnonzero(self.active)[np.asarray(i, dtype=np.int64)]
+            out[..., -1] = 0
+        return out
+
+    def as_state(self, values: Any, what: str = "state") -> np.ndarray:
+        """A state ``[30]`` from 30 values, or from the 28 poses alone (then ``current`` is the first
+        movable piece and ``t = 0``)."""
+        state = np.asarray(values, dtype=np.float64).reshape(-1)
+        if state.size == STATE_DIM - 2:
+            state = np.concatenate([state, [self.movable[0], 0]])
+        _check.check(state.size == STATE_DIM, f"{what} must have {STATE_DIM} values (or the "
+                                              f"{STATE_DIM - 2} poses), got {state.size}")
+        return state
 
     def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         low = np.zeros(STATE_DIM)
@@ -346,6 +369,44 @@ class TangramCore(EnvCore):
         return {"valid": valid,
                 "vertices": [verts[p][geo.REAL_VERTEX[p]] if self.active[p] else np.zeros((0, 2))
                              for p in range(geo.N_PIECES)]}
+
+    # --- closeness (3.1) and true creations ------------------------------------------------------
+    def closeness_points(self, states: np.ndarray) -> np.ndarray:
+        """The true corners ``[..., K, 2]`` of the pieces in play (K = 23 for all seven), piece by
+        piece: the thesis's Tangram state, on which (3.1) and its epsilon were tuned."""
+        return self.entities(states, kind="vertices")
+
+    def closeness_groups(self) -> list[np.ndarray]:
+        """The corners of each piece in play (a polygon, corners in order): its symmetric
+        relabellings (square: 4 rotations, parallelogram: a half turn) look the same."""
+        counts = geo.N_VERTICES[self.active]
+        ends = np.cumsum(counts)
+        return [np.arange(end - k, end) for k, end in zip(counts, ends)]
+
+    def creation_state(self, name: str) -> np.ndarray:
+        """The library figure ``name`` (:mod:`flatplay.figures`) as a state of this core."""
+        return figure_state(name, self)
+
+    def creation_categories(self, **options: Any) -> list[str]:
+        """The names of the library figures."""
+        return figure_names()
+
+    def true_creations(self, rng: np.random.Generator, n: int, split: str = "heldout", *,
+                       max_shift: float = 0.05, max_rotation: float = 0.1,
+                       **options: Any) -> tuple[np.ndarray, list[str]]:
+        """``n`` library figures: the figures in library order, then (past the library's size)
+        rigidly moved copies of them in the same order (:func:`flatplay.figures.augment_figure`,
+        shift up to ``max_shift`` canvas units, rotation up to ``max_rotation`` units of pi). The
+        library has no training split, so ``split`` makes no difference."""
+        n = _check.integer("n (number of creations)", n, 1)
+        _check.choice("split", split, ("heldout", "train"))
+        names = figure_names()
+        _check.check(len(names) > 0, "the figure library is empty")
+        labels = [names[k % len(names)] for k in range(n)]
+        states = np.stack([figure_state(name, self) for name in labels])
+        for k in range(len(names), n):
+            states[k] = augment_figure(states[k], rng, max_shift, max_rotation)
+        return states, labels
 
     def pixel_vertices(self, states: np.ndarray) -> np.ndarray:
         """Integer pixel vertices ``int32 [M, 7, 4, 2]``: ``(x * W, (1 - y) * H)`` in the staging box

@@ -8,28 +8,34 @@ The reward is the negative of a distance between the current creation ``i`` and 
 
 Both are multiplied by ``scale`` (Table C.3 ``reward_scale``).
 
-Which dimensions are compared. In Tangram they are the coordinates of the 23 true corners of the
-pieces (46 values, canvas units), not the poses: the thesis's Tangram state *is* these vertex
-coordinates, so (3.1) and its epsilon = 0.051 were tuned on them, and corners put x, y and rotation
-on one scale (an angle error shows as corner displacement proportional to the piece's size). One
-refinement keeps the reward a function of the image: a piece is matched to its target with the
-relabelling of its corners of least L2 distance among the piece's *symmetries*, so a square turned
-by 90 degrees or a parallelogram turned by 180 degrees, which look the same, count as reached.
-Only relabellings that map the target piece onto itself are allowed (rotations for a piece with the
-target's flip state; reflections when the flip states differ): an arbitrary cyclic shift of a
-triangle's corners would match it to a triangle turned by about 120 degrees, a false local minimum
-of the dense distance in which pieces settled turned the wrong way and jammed the figure.
-Pieces outside the core's ``pieces`` subset are ignored. For other cores (ShapeGridWorld) the
-compared dimensions are the core's ``observed`` state (the object coordinates).
+Which dimensions are compared is the env core's knowledge: the coordinates of its closeness points
+(``core.closeness_points``). In Tangram they are the 23 true corners of the pieces (46 values, canvas
+units), not the poses: the thesis's Tangram state *is* these vertex coordinates, so (3.1) and its
+epsilon = 0.051 were tuned on them, and corners put x, y and rotation on one scale (an angle error
+shows as corner displacement proportional to the piece's size). An env without closeness points
+(ShapeGridWorld) refuses the term with a ConfigError.
+
+One refinement keeps the reward a function of the image: the core may group its points into rigid
+polygons (``core.closeness_groups``, Tangram: the corners of each piece), and a group is matched to
+its target with the relabelling of its corners of least L2 distance among the polygon's
+*symmetries*, so a square turned by 90 degrees or a parallelogram turned by 180 degrees, which look
+the same, count as reached. Only relabellings that map the target polygon onto itself are allowed,
+and only those the state's polygon can reach: rotations (cyclic shifts keeping every corner
+distance) when it has the target's orientation, reflections when it is mirrored (its corners run
+the other way round, a flipped Tangram piece). An arbitrary cyclic shift of a triangle's corners
+would match it to a triangle turned by about 120 degrees, a false local minimum of the dense
+distance in which pieces settled turned the wrong way and jammed the figure. Points in no group are
+compared as labelled.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 
-from flatplay.errors import ConfigError, check
+from flatplay.errors import check
 
 KINDS = ("sparse", "dense")
 
@@ -53,11 +59,43 @@ def _symmetries(corners: np.ndarray, labels: np.ndarray, tol: float = 1e-9) -> n
     return np.stack([proper, improper if improper.any() else proper])
 
 
+def _orientation(points: np.ndarray) -> np.ndarray:
+    """Signs ``[...]`` of the shoelace areas of polygons ``points [..., k, 2]``: +1 when the corners
+    run counter-clockwise, -1 clockwise (a mirrored polygon has the other sign)."""
+    x, y = points[..., 0], points[..., 1]
+    return np.sign((x * np.roll(y, -1, -1) - np.roll(x, -1, -1) * y).sum(-1))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Group:
+    """Closeness points matched together: ``index [k]`` into the core's points, ``targets [L, k, d]``
+    the target's points under each relabelling, ``allowed [2, L]`` which relabellings count for a
+    state polygon with the target's orientation (row 0) or the mirrored one (row 1), and whether the
+    orientation is defined (a polygon of at least three corners in the plane)."""
+
+    index: np.ndarray
+    targets: np.ndarray
+    allowed: np.ndarray
+    oriented: bool
+    orientation: float
+
+
+def _group(target_points: np.ndarray, index: np.ndarray, polygon: bool) -> _Group:
+    corners = target_points[index]  # [k, d]
+    if not polygon:
+        return _Group(index, corners[None], np.ones((2, 1), dtype=bool), False, 0.0)
+    labels = _dihedral(len(corners))
+    oriented = corners.shape[-1] == 2 and len(corners) >= 3
+    return _Group(index, corners[labels], _symmetries(corners, labels), oriented,
+                  float(_orientation(corners)) if oriented else 0.0)
+
+
 class Closeness:
     """Reward term ``-scale * distance(state, target)`` (3.1), batched over leading dimensions.
 
-    ``target`` is a state vector (``[D]``; for Tangram also the 28 poses alone) or, for Tangram, the
-    name of a figure in :mod:`flatplay.figures`.
+    ``target`` is a state of ``core`` (whatever ``core.as_state`` accepts; Tangram also takes the 28
+    poses alone) or the name of one of its creations (``core.creation_state``: a Tangram figure of
+    :mod:`flatplay.figures`).
     """
 
     needs_images = False
@@ -68,64 +106,45 @@ class Closeness:
         check(isinstance(epsilon, (int, float)) and epsilon >= 0,
               f"closeness: epsilon must be a number >= 0, got {epsilon!r}")
         self.core, self.kind, self.epsilon, self.scale, self.name = core, kind, float(epsilon), float(scale), name
-        self._tangram = getattr(core, "name", None) == "tangram"
+        # the points of no state: raises the env's ConfigError when it has no closeness points
+        core.closeness_points(np.zeros((0, core.state_dim)))
         if isinstance(target, str):
-            check(self._tangram, f"closeness: a figure name as target needs the tangram env, got {target!r}")
-            from flatplay.figures import figure_state
-
-            target = figure_state(target, core)
-        target = np.asarray(target, dtype=np.float64).reshape(-1)
-        if self._tangram and target.size == core.state_dim - 2:
-            target = np.concatenate([target, [core.movable[0], 0]])
-        if target.size != core.state_dim:
-            raise ConfigError(f"closeness: target must have {core.state_dim} values, got {target.size}")
-        self.target = target
-        if self._tangram:
-            from flatplay.envs import geometry as geo
-
-            verts = core.vertices(target)
-            self._pieces = [p for p in range(geo.N_PIECES) if core.active[p]]
-            self._corners = [geo.REAL_VERTEX[p] for p in range(geo.N_PIECES)]
-            self._flipped = target[:-2].reshape(geo.N_PIECES, 4)[:, 3] > 0.5
-            self._targets, self._labels = {}, {}
-            for p in self._pieces:
-                corners = verts[p][self._corners[p]]
-                labels = _dihedral(len(corners))
-                # target corners of each piece under every relabelling: [2k, k, 2]
-                self._targets[p] = corners[labels]
-                # which relabellings are symmetries: [2, 2k] for (same flip as the target, other flip)
-                self._labels[p] = _symmetries(corners, labels)
-        else:
-            self._target_obs = core.observed(target[None])[0]
+            target = core.creation_state(target)
+        self.target = core.as_state(target, "closeness: target")
+        points = np.asarray(core.closeness_points(self.target), dtype=np.float64)  # [K, d]
+        groups = [np.asarray(g, dtype=np.int64) for g in core.closeness_groups()]
+        loose = np.setdiff1d(np.arange(len(points)), np.concatenate(groups) if groups else [])
+        self._groups = [_group(points, g, True) for g in groups]
+        if len(loose):
+            self._groups.append(_group(points, loose, False))
+        self._n_dims = int(points.size)
 
     @property
     def n_dims(self) -> int:
         """How many dimensions (3.1) sums over (46 for all seven Tangram pieces)."""
-        if self._tangram:
-            return 2 * sum(int(self._corners[p].sum()) for p in self._pieces)
-        return int(self._target_obs.size)
+        return self._n_dims
 
     def reset(self, initial_state: Any = None, initial_image: Any = None) -> None:
         """No episode baseline: the target is fixed."""
 
     def distances(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(l2 [...], count [...])``: the dense distance and the number of dimensions off by more
-        than epsilon (3.1), both with the corner relabelling of least L2 distance per piece."""
+        than epsilon (3.1), both with the relabelling of least L2 distance per group."""
         states = np.asarray(states, dtype=np.float64)
-        if not self._tangram:
-            diff = self.core.observed(states) - self._target_obs
-            return np.sqrt((diff ** 2).sum(-1)), (np.abs(diff) > self.epsilon).sum(-1)
-        verts = self.core.vertices(states)  # [..., 7, 4, 2]
+        points = self.core.closeness_points(states)  # [..., K, d]
         sq = np.zeros(states.shape[:-1])
         count = np.zeros(states.shape[:-1], dtype=np.int64)
-        for p in self._pieces:
-            corners = verts[..., p, :, :][..., self._corners[p], :]  # [..., k, 2]
-            diff = corners[..., None, :, :] - self._targets[p]  # [..., 2k, k, 2]
-            per_label = (diff ** 2).sum((-1, -2))  # [..., 2k]
-            # only the symmetries reachable with the piece's flip state (rotations if it is the
-            # target's, reflections otherwise)
-            other = (states[..., 4 * p + 3] > 0.5) != self._flipped[p]
-            allowed = self._labels[p][other.astype(np.int64)]  # [..., 2k]
+        for g in self._groups:
+            corners = points[..., g.index, :]  # [..., k, d]
+            diff = corners[..., None, :, :] - g.targets  # [..., L, k, d]
+            per_label = (diff ** 2).sum((-1, -2))  # [..., L]
+            # only the symmetries the state's polygon can take: rotations with the target's
+            # orientation, reflections when it is mirrored
+            if g.oriented:
+                mirrored = _orientation(corners) != g.orientation
+                allowed = g.allowed[mirrored.astype(np.int64)]  # [..., L]
+            else:
+                allowed = g.allowed[0]
             best = np.where(allowed, per_label, np.inf).argmin(-1)[..., None]  # least L2
             sq += np.take_along_axis(per_label, best, -1)[..., 0]
             far = (np.abs(diff) > self.epsilon).sum((-1, -2))
@@ -145,3 +164,7 @@ class Closeness:
         l2, count = self.distances(states)
         reward = -self.scale * (l2 if self.kind == "dense" else count.astype(np.float64))
         return {"reward": reward, "distance": l2, "n_far": count, "reached": count == 0}
+
+    def diagnostics(self, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """What a per-step record keeps of :meth:`evaluate`'s output: ``closeness_reached``."""
+        return {"closeness_reached": out["reached"]}

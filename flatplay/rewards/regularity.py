@@ -252,3 +252,7 @@ class Regularity:
 
     def __call__(self, states: np.ndarray, images: np.ndarray | None = None) -> np.ndarray:
         return self.evaluate(states, images)["reward"]
+
+    def diagnostics(self, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """What a per-step record keeps of :meth:`evaluate`'s output: ``rair``, the term's reward."""
+        return {"rair": out["reward"]}

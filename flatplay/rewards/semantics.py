@@ -52,9 +52,11 @@ import numbers
 from pathlib import Path
 from typing import Any, Sequence
 
+import cv2
 import numpy as np
 
 from flatplay.errors import ConfigError, FlatplayError, check
+from flatplay.images import read_image
 from flatplay.rewards.entropy import entropy, log_softmax
 
 DEFAULT_BASELINE = "A white canvas"  # Table C.1
@@ -106,8 +108,6 @@ def make_prompts(categories: Sequence[str], prefix: str = "", suffix: str = "",
 
 def shear_images(images: np.ndarray, shear: float) -> np.ndarray:
     """Shear ``uint8 [N, h, w, 3]`` images horizontally about their centre row (Section 3.4.10)."""
-    import cv2
-
     images = np.asarray(images)
     h, w = images.shape[-3:-1]
     m = np.array([[1.0, shear, -shear * h / 2.0], [0.0, 1.0, 0.0]])
@@ -119,17 +119,13 @@ def shear_images(images: np.ndarray, shear: float) -> np.ndarray:
 
 
 def load_image(image: Any) -> np.ndarray:
-    """An image baseline as ``uint8 [h, w, 3]`` from an array or a file path."""
-    if isinstance(image, (str, Path)):
-        import imageio.v3 as iio
+    """An image baseline as ``uint8 [h, w, 3]`` from an array or a file path.
 
-        path = Path(image)
-        if not path.is_file():
-            raise FlatplayError(f"semantics: image_baseline file {str(path)!r} does not exist")
-        try:
-            image = iio.imread(path)
-        except Exception as e:  # unreadable image formats vary by plugin
-            raise FlatplayError(f"semantics: cannot read image_baseline {str(path)!r}: {e}") from None
+    Files are read by :func:`flatplay.images.read_image` (alpha composited on white, 16-bit scaled
+    by 65535); arrays keep their first three channels.
+    """
+    if isinstance(image, (str, Path)):
+        return read_image(image, "rgb", what="semantics: image_baseline")
     a = np.asarray(image)
     if a.ndim == 2:
         a = np.repeat(a[..., None], 3, axis=-1)
@@ -330,3 +326,9 @@ class SemanticsReward:
     def __call__(self, states: np.ndarray | None, images: np.ndarray) -> np.ndarray:
         """``-H`` (2.5)/(2.24), float64 ``[N]``."""
         return self.evaluate(states, images)["reward"]
+
+    def diagnostics(self, out: dict[str, np.ndarray]) -> dict[str, Any]:
+        """What a per-step record keeps of :meth:`evaluate`'s output ``out`` (per state): the
+        normalised ``entropy``, the ``top_class`` by name and its ``top_prob``."""
+        return {"entropy": out["entropy"], "top_class": [self.categories[k] for k in out["top_class"]],
+                "top_prob": out["top_prob"]}

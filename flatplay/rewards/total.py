@@ -1,17 +1,37 @@
-"""The complete intrinsic reward (2.29): a weighted sum of named reward terms.
+"""The complete intrinsic reward (2.29) of a state: the one place where reward terms are summed.
 
-``R = sum_k w_k R_k``, e.g. ``R_semantics-entropy-reg + lambda R_RaIR`` (+ closeness (3.1)), each
-term's reward scale of Tables C.1-C.3 being its weight. Every term is also reported on its own,
-unweighted, so that runs can log them separately. Weights can be changed between calls
-(:meth:`CompleteReward.set_weight`): the planner applies a schedule of lambda this way.
+``R(s, t) = sum_k lambda_k(t) R_k(s)``, e.g. ``R_semantics + lambda R_RaIR`` (+ closeness (3.1)), each
+term's reward scale of Tables C.1-C.3 being its weight ``lambda_k``; a weight is a constant or
+follows a schedule over env steps ``t`` (Chapter 4: raise the RaIR weight over time).
+
+:class:`TotalReward` is what free play scores states with, both for the planner's costs (2.32)-(2.34)
+and for the per-step record of the real state:
+
+* identical states (by ``core.key``: rejected moves, repeated cells) are scored once
+  (:func:`flatplay.envs.core.unique_states`), and with ``cache`` a state scored before is not
+  scored again (:meth:`TotalReward.parts`);
+* only states that must be scored are rendered, and only if some term needs images;
+* :meth:`TotalReward.evaluate` gives the same sum with every term's diagnostics, through the same
+  scoring code (:meth:`TotalReward.score`).
+
+A reward term (docs/INTERFACES.md "Rewards") has ``needs_images``, ``reset(initial_state,
+initial_image)`` and ``__call__(states [N, D], images uint8 [N, h, w, 3] | None) -> float64 [N]``.
+Optional: ``evaluate(states, images) -> {"reward": [N], ...}`` (used instead of ``__call__`` when
+present), ``diagnostics(out) -> {key: [N]}`` (what the per-step record keeps of ``evaluate``'s
+output ``out``, e.g. entropy and top class) and ``reached(states) -> bool [N]`` (for a term that can
+end an episode).
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+import itertools
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from flatplay.envs.core import unique_states
 from flatplay.errors import ConfigError, FlatplayError, check
 
 
@@ -21,59 +41,167 @@ def _check_weight(name: str, weight: Any) -> float:
     return float(weight)
 
 
-class CompleteReward:
-    """``terms: {name: (weight, term)}``; a term follows the reward-term protocol (docs/INTERFACES.md:
-    ``needs_images``, ``reset(initial_state, initial_image)``, ``__call__(states, images) -> [N]``).
+@dataclass(frozen=True)
+class Weighted:
+    """One term of (2.29) with its weight ``lambda(t)``: the constant ``weight``, or
+    ``schedule(t)`` when a schedule (any ``t -> float``, e.g. :meth:`plan.config.Schedule.at`) is given."""
 
-    ``__call__(states, images) -> (total [N], parts {name: unweighted [N]})`` (2.29).
+    term: Any
+    weight: float = 1.0
+    schedule: Callable[[int], float] | None = None
+
+    def at(self, t: int) -> float:
+        """``lambda`` at env step ``t``."""
+        return float(self.schedule(t)) if self.schedule is not None else float(self.weight)
+
+
+def weighted_sum(parts: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(2.29) ``sum_k w_k parts[:, k]``: ``parts [N, K]``, ``weights [K]`` -> ``[N]`` float64.
+
+    Summed term by term in order (not as a matrix product), so that a state gets bit-for-bit the
+    same total whether it is scored alone or in a batch."""
+    parts = np.asarray(parts, dtype=np.float64)
+    total = np.zeros(parts.shape[:-1])
+    for k, w in enumerate(np.asarray(weights, dtype=np.float64)):
+        total = total + w * parts[..., k]
+    return total
+
+
+class TotalReward:
+    """(2.29) over named terms of one env core, with dedupe and an optional score cache.
+
+    ``terms: {name: Weighted(term, weight, schedule)}`` (insertion order is the column order).
+
+    * :meth:`parts` ``(states [N, D]) -> [N, K]``: unweighted term values, each distinct state
+      scored once, cached across calls with ``cache``; counts ``n_evaluations`` (states asked for)
+      and ``n_unique`` (states actually scored); ``timings`` splits seconds into ``render`` and one
+      entry per term.
+    * :meth:`total` ``(states, t) -> [N]``: (2.29) at env step ``t`` (what the planner's cost negates).
+    * :meth:`evaluate` ``(states, t)``: the same sum with the parts, weights and diagnostics.
     """
 
-    def __init__(self, terms: Mapping[str, tuple[float, Any]]):
+    def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False):
         check(isinstance(terms, Mapping) and len(terms) > 0,
-              "reward: terms must be a non-empty mapping {name: (weight, term)}")
-        self.terms: dict[str, Any] = {}
-        self.weights: dict[str, float] = {}
+              "reward: terms must be a non-empty mapping {name: Weighted(term, weight, schedule)}")
         for name, entry in terms.items():
-            if not (isinstance(entry, (tuple, list)) and len(entry) == 2):
-                raise ConfigError(f"reward: term {name!r} must be a pair (weight, term), got {entry!r}")
-            weight, term = entry
-            check(callable(term), f"reward: term {name!r} is not callable")
-            self.weights[name] = _check_weight(name, weight)
-            self.terms[name] = term
+            if not isinstance(entry, Weighted):
+                raise ConfigError(f"reward: term {name!r} must be a Weighted(term, weight, schedule), got {entry!r}")
+            check(callable(entry.term), f"reward: term {name!r} is not callable")
+            if entry.schedule is None:
+                _check_weight(name, entry.weight)
+        self.core = core
+        self.weighted: dict[str, Weighted] = dict(terms)
+        self.names = list(terms)
+        self.terms: dict[str, Any] = {name: w.term for name, w in terms.items()}
+        self.needs_images = any(getattr(t, "needs_images", False) for t in self.terms.values())
+        self.cache_enabled = bool(cache)
+        self.cache: dict[bytes, np.ndarray] = {}
+        self.reset_counters()
 
-    @property
-    def needs_images(self) -> bool:
-        """Whether any term scores rendered observations."""
-        return any(getattr(t, "needs_images", False) for t in self.terms.values())
-
-    def set_weight(self, name: str, weight: float) -> None:
-        """Change the weight of one term (e.g. lambda of (2.29)) for the following calls."""
-        check(name in self.terms, f"reward: no term named {name!r} (terms: {sorted(self.terms)})")
-        self.weights[name] = _check_weight(name, weight)
-
-    def reset(self, initial_state: np.ndarray | None = None, initial_image: np.ndarray | None = None) -> None:
-        """Start an episode: forward the initial state and observation to every term."""
+    # episode ---------------------------------------------------------------------------------------
+    def reset(self, initial_state: np.ndarray) -> None:
+        """Start an episode: every term gets the initial state and its render (episode baselines,
+        e.g. the image baseline of (2.22)); the cache is emptied."""
+        initial_state = np.asarray(initial_state, dtype=np.float64)
+        image = self.core.render(initial_state[None])[0]
         for term in self.terms.values():
-            if hasattr(term, "reset"):
-                term.reset(initial_state, initial_image)
+            term.reset(initial_state, image)
+        self.cache.clear()
 
-    def evaluate(self, states: np.ndarray, images: np.ndarray | None = None) -> dict[str, Any]:
-        """``{"total": [N], "parts": {name: [N]}, "details": {name: term.evaluate(...)}}``; details
-        only for terms that have ``evaluate`` (each term is computed once)."""
-        if images is None and self.needs_images:
-            needing = [n for n, t in self.terms.items() if getattr(t, "needs_images", False)]
-            raise FlatplayError(f"reward: terms {needing} need rendered images, but images is None")
-        parts: dict[str, np.ndarray] = {}
-        details: dict[str, dict] = {}
-        for name, term in self.terms.items():
+    def reset_counters(self) -> None:
+        self.n_evaluations = 0
+        self.n_unique = 0
+        self.timings = {"render": 0.0, **{name: 0.0 for name in self.names}}
+
+    def weights_at(self, t: int) -> np.ndarray:
+        """``[K]``: every term's ``lambda`` at env step ``t``."""
+        return np.array([self.weighted[name].at(t) for name in self.names])
+
+    # scoring ---------------------------------------------------------------------------------------
+    def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:
+        """Render (if needed) and score every given state: ``([N, K], {name: evaluate output})``."""
+        images = None
+        if self.needs_images:
+            t0 = time.perf_counter()
+            images = self.core.render(states)
+            self.timings["render"] += time.perf_counter() - t0
+        cols, outs = [], {}
+        for name in self.names:
+            term = self.terms[name]
+            given = images if getattr(term, "needs_images", False) else None
+            t0 = time.perf_counter()
             if hasattr(term, "evaluate"):
-                details[name] = term.evaluate(states, images)
-                parts[name] = np.asarray(details[name]["reward"], dtype=np.float64)
+                outs[name] = term.evaluate(states, given)
             else:
-                parts[name] = np.asarray(term(states, images), dtype=np.float64)
-        total = sum(self.weights[n] * parts[n] for n in parts)
-        return {"total": np.asarray(total, dtype=np.float64), "parts": parts, "details": details}
+                outs[name] = {"reward": term(states, given)}
+            self.timings[name] += time.perf_counter() - t0
+            cols.append(np.asarray(outs[name]["reward"], dtype=np.float64).reshape(len(states)))
+        return (np.stack(cols, axis=-1) if cols else np.zeros((len(states), 0))), outs
 
-    def __call__(self, states: np.ndarray, images: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        out = self.evaluate(states, images)
-        return out["total"], out["parts"]
+    def score(self, states: np.ndarray) -> np.ndarray:
+        """Unweighted term values of every given state, no dedupe, no cache: ``[N, K]``."""
+        return self._outputs(np.asarray(states, dtype=np.float64))[0]
+
+    def parts(self, states: np.ndarray) -> np.ndarray:
+        """Unweighted term values ``[N, K]``, each distinct state scored once (and, with ``cache``,
+        never again in this episode)."""
+        states = np.asarray(states, dtype=np.float64)
+        self.n_evaluations += len(states)
+        first, inverse, keys = unique_states(self.core, states)
+        uniq_keys = [keys[i].tobytes() for i in first]
+        values = np.empty((len(first), len(self.names)))
+        todo = []
+        for u, k in enumerate(uniq_keys):
+            hit = self.cache.get(k) if self.cache_enabled else None
+            if hit is None:
+                todo.append(u)
+            else:
+                values[u] = hit
+        if todo:
+            todo = np.asarray(todo)
+            values[todo] = self.score(states[first[todo]])
+            self.n_unique += len(todo)
+            if self.cache_enabled:
+                for u in todo:
+                    self.cache[uniq_keys[u]] = values[u].copy()
+        return values[inverse]
+
+    def total(self, states: np.ndarray, t: int) -> np.ndarray:
+        """(2.29) of ``states [N, D]`` with the weights of env step ``t``: ``[N]``."""
+        return weighted_sum(self.parts(states), self.weights_at(t))
+
+    def evaluate(self, states: np.ndarray, t: int) -> dict[str, Any]:
+        """Every state scored (no cache), with what the record needs: ``{"total": [N], "parts":
+        {name: [N]}, "weights": {name: float}, "diagnostics": {key: [N]}}``; the diagnostics are
+        those of every term's ``diagnostics(out)``, in term order (two terms may not share a key)."""
+        states = np.asarray(states, dtype=np.float64)
+        values, outs = self._outputs(states)
+        weights = self.weights_at(t)
+        diagnostics: dict[str, Any] = {}
+        for name in self.names:
+            term = self.terms[name]
+            if not hasattr(term, "diagnostics"):
+                continue
+            for key, value in term.diagnostics(outs[name]).items():
+                check(key not in diagnostics, f"reward: terms report the diagnostic {key!r} twice", FlatplayError)
+                diagnostics[key] = value
+        return {"total": weighted_sum(values, weights),
+                "parts": {name: values[:, k] for k, name in enumerate(self.names)},
+                "weights": {name: float(weights[k]) for k, name in enumerate(self.names)},
+                "diagnostics": diagnostics}
+
+    # the cache as arrays, for the resume files ------------------------------------------------------
+    def cache_arrays(self, start: int = 0) -> dict[str, np.ndarray]:
+        """The cache entries from the ``start``-th on, in insertion order (dicts keep it), so that a
+        run directory can persist only what each step added."""
+        keys = list(itertools.islice(self.cache, start, None))
+        if not keys:
+            return {"cache_keys": np.zeros(0, dtype="S1"), "cache_values": np.zeros((0, len(self.names)))}
+        return {"cache_keys": np.array(keys, dtype=f"S{max(len(k) for k in keys)}"),
+                "cache_values": np.stack([self.cache[k] for k in keys])}
+
+    def load_cache(self, keys: np.ndarray, values: np.ndarray) -> None:
+        """Restore cache entries saved by :meth:`cache_arrays`."""
+        width = len(self.core.key(np.zeros((1, self.core.state_dim)))[0].tobytes())
+        # numpy "S" strings drop trailing NUL bytes; pad back to the key width
+        self.cache = {bytes(k).ljust(width, b"\0"): np.asarray(v, dtype=np.float64) for k, v in zip(keys, values)}

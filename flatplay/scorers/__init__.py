@@ -11,22 +11,30 @@ Spec forms (docs/INTERFACES.md "Scorers"):
 ``openclip:MODEL:random``          random weights (tests, benchmarks)
 ``openclip:local-dir:PATH``        open_clip's folder format (``open_clip_config.json`` + weights)
 ``builtin:NAME``                   ``flatplay/scorers/builtin/NAME.safetensors``
+``KIND:REST``                      a kind registered with a spec loader (``from_spec``)
 =================================  =========================================================
 
-Loading never executes code from a file (safetensors, or ``torch.load(weights_only=True)``).
+Which loader runs comes from one table, :mod:`flatplay.scorers.kinds`: a spec prefix or a
+checkpoint's metadata ``kind`` names a row, and :func:`register_kind` adds one (docs/INTERFACES.md
+"How to add a scorer kind"). Loading never executes code from a file (safetensors, or
+``torch.load(weights_only=True)``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.base import EmbeddingScorer, Scorer
+from flatplay.scorers.kinds import (PRECISIONS, LoadOptions, ScorerKind, check_precision, get_kind, kind_names,
+                                    register_kind, spec_kind, spec_prefixes)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 CHECKPOINT_SUFFIXES = (".ckpt", ".safetensors", ".pt", ".pth")
 
-__all__ = ["EmbeddingScorer", "Scorer", "builtin_names", "load_scorer"]
+__all__ = ["PRECISIONS", "EmbeddingScorer", "LoadOptions", "Scorer", "ScorerKind", "builtin_names", "kind_names",
+           "load_scorer", "register_kind"]
 
 
 def builtin_names() -> list[str]:
@@ -39,46 +47,45 @@ def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batc
     """The scorer named by ``spec`` (see the module docstring for the forms).
 
     ``categories``/``prefix``/``suffix`` set the zero-shot prompts of CLIP scorers (a fine-tuned
-    CLIP checkpoint brings its own, which these override when given). Classifier scorers (flatnet)
-    have fixed classes: ``categories`` may only repeat them, and prompts are refused.
+    CLIP checkpoint brings its own, which these override when given). Classifier scorers (kinds
+    without prompts, e.g. flatnet) have fixed classes: ``categories`` may only repeat them, and
+    prompts are refused.
     """
     if not isinstance(spec, str) or not spec:
         raise ConfigError(f"scorer: expected a spec string, got {spec!r}")
     if not (isinstance(batch_size, int) and not isinstance(batch_size, bool) and batch_size >= 1):
         raise ConfigError(f"batch_size: expected a positive integer, got {batch_size!r}")
+    check_precision(precision)
     _check_device(device)
     if categories is not None:
         if isinstance(categories, str) or not all(isinstance(c, str) for c in categories) or not categories:
             raise ConfigError(f"categories: expected a non-empty list of names, got {categories!r}")
         categories = list(categories)
-    options = dict(device=device, precision=precision, batch_size=batch_size, categories=categories)
+    options = LoadOptions(source=spec, device=device, precision=precision, batch_size=batch_size,
+                          categories=categories, prefix=prefix, suffix=suffix)
 
-    if spec.startswith("openclip:"):
-        from flatplay.scorers.openclip import load_openclip
-
-        _, _, rest = spec.partition(":")
-        model, sep, pretrained = rest.partition(":")
-        if not model or not sep or not pretrained:
-            raise ConfigError(f"scorer: {spec!r} must be openclip:MODEL:PRETRAINED (a tag, a weights file or "
-                              "'random') or openclip:local-dir:PATH")
-        return load_openclip(model, pretrained, prefix=prefix, suffix=suffix, **options)
     if spec.startswith("builtin:"):
         name = spec[len("builtin:"):]
         path = BUILTIN_DIR / f"{name}.safetensors"
         if not name or not path.is_file():
             raise ConfigError(f"scorer: no builtin model {name!r} (available: {', '.join(builtin_names()) or 'none'})")
-        return _from_checkpoint(path, prefix=prefix, suffix=suffix, **options)
+        return _from_checkpoint(path, options)
+    by_prefix = spec_kind(spec)
+    if by_prefix is not None:
+        row, rest = by_prefix
+        return row.from_spec(rest, options)
     path = Path(spec)
     if path.suffix in CHECKPOINT_SUFFIXES or path.exists():
         if not path.is_file():
             raise FlatplayError(f"scorer: checkpoint file {spec} does not exist")
-        return _from_checkpoint(path, prefix=prefix, suffix=suffix, **options)
-    raise ConfigError(f"scorer: cannot read spec {spec!r}; expected a .ckpt/.safetensors file, "
-                      "openclip:MODEL:PRETRAINED, openclip:local-dir:PATH or builtin:NAME")
+        return _from_checkpoint(path, options)
+    prefixes = ", ".join(f"{p}:..." for p in spec_prefixes())
+    raise ConfigError(f"scorer: cannot read spec {spec!r}; expected a .ckpt/.safetensors file, builtin:NAME or a "
+                      f"registered prefix ({prefixes}), e.g. openclip:MODEL:PRETRAINED or openclip:local-dir:PATH")
 
 
 def _check_device(device: str) -> None:
-    import torch
+    import torch  # not at the top: `import flatplay.scorers` stays light
 
     try:
         dev = torch.device(device)
@@ -88,36 +95,20 @@ def _check_device(device: str) -> None:
         raise ConfigError(f"device: {device!r} requested but CUDA is not available here")
 
 
-def _from_checkpoint(path: Path, *, device, precision, batch_size, categories, prefix, suffix) -> Scorer:
-    from flatplay.scorers.checkpoint import read_checkpoint
+def _from_checkpoint(path: Path, options: LoadOptions) -> Scorer:
+    """Read ``path`` and hand it to the loader of its metadata's kind (classifier options checked here)."""
+    from flatplay.scorers.checkpoint import read_checkpoint  # imports torch: only when a file is loaded
 
     state_dict, meta = read_checkpoint(path)
-    if meta["kind"] == "openclip":
-        from flatplay.scorers.openclip import openclip_from_checkpoint
-
-        return openclip_from_checkpoint(state_dict, meta, source=str(path), device=device, precision=precision,
-                                        batch_size=batch_size, categories=categories,
-                                        prefix=prefix or None, suffix=suffix or None)
-    return _flatnet_from_checkpoint(path, state_dict, meta, device=device, precision=precision,
-                                    batch_size=batch_size, categories=categories, prefix=prefix, suffix=suffix)
-
-
-def _flatnet_from_checkpoint(path, state_dict, meta, *, device, precision, batch_size, categories, prefix,
-                             suffix) -> Scorer:
-    from flatplay.scorers.flatnet import FlatnetScorer, build_flatnet, dtype_of
-
-    if prefix or suffix:
-        raise ConfigError(f"prefix/suffix: {path} is a flatnet classifier with fixed classes; prompts apply "
-                          "to CLIP scorers only")
-    if categories is not None and categories != meta["categories"]:
-        raise ConfigError(f"categories: {path} is a flatnet classifier with the classes {meta['categories']}; "
-                          f"got {categories}")
-    dtype_of(precision)
-    arch = meta["architecture"]
-    net = build_flatnet(str(arch["arch"]), int(arch["num_classes"]), int(arch["input_size"]))
-    try:
-        net.load_state_dict(state_dict, strict=True)
-    except RuntimeError as e:
-        raise FlatplayError(f"checkpoint {path}: its weights do not fit the {arch['arch']!r} flatnet in its "
-                            f"metadata ({str(e).splitlines()[0][:160]})") from None
-    return FlatnetScorer(net, meta, device=device, precision=precision, batch_size=batch_size)
+    row = get_kind(meta["kind"], f"checkpoint {path}")
+    if row.from_checkpoint is None:
+        raise FlatplayError(f"checkpoint {path}: scorer kind {row.name!r} loads from {row.name}:... specs only, "
+                            "not from checkpoint files")
+    if not row.prompts:
+        if options.prefix or options.suffix:
+            raise ConfigError(f"prefix/suffix: {path} is a {row.name} classifier with fixed classes; prompts apply "
+                              "to CLIP scorers only")
+        if options.categories is not None and options.categories != meta["categories"]:
+            raise ConfigError(f"categories: {path} is a {row.name} classifier with the classes "
+                              f"{meta['categories']}; got {options.categories}")
+    return row.from_checkpoint(state_dict, meta, dataclasses.replace(options, source=str(path)))

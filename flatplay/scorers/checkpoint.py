@@ -10,10 +10,17 @@ Two containers hold the same content (docs/INTERFACES.md "Checkpoint metadata"):
 
 The metadata (version 1)::
 
-    {"format": "flatplay-scorer", "version": 1, "kind": "flatnet" | "openclip",
-     "architecture": {"arch", "input_size", "num_classes"} | {"model_name", "model_cfg"},
-     "categories": [...], "prompts": {"prefix", "suffix"} (openclip only),
-     "render": {"env", "params"} | null, "normalization": {"mean", "std"}, "train_config": {...}}
+    {"format": "flatplay-scorer", "version": 1, "kind": KIND,
+     "architecture": {...the keys the kind's row requires...},
+     "categories": [...], "prompts": {"prefix", "suffix"} (kinds with prompts only),
+     "render": {"env", "params"} | null, "normalization": {"mean", "std"} | null, "train_config": {...}}
+
+``KIND`` is a row of the kinds table (:mod:`flatplay.scorers.kinds`: ``flatnet`` with
+``{"arch", "input_size", "num_classes"}``, ``openclip`` with ``{"model_name", "model_cfg"}``, or a
+kind added with ``register_kind``). :func:`scorer_metadata` is the one function that writes
+metadata (``train/`` and :func:`load_openclip` use it) and :func:`validate_meta` the one that
+checks what is read, so what a writer makes is what a reader accepts. Files written by earlier
+versions of flatplay hold the same version-1 metadata and load unchanged.
 
 Reading never executes code from a file: safetensors holds only tensors, and other files are read
 with ``torch.load(weights_only=True)``, which refuses any pickle that would build objects other
@@ -31,15 +38,16 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import save
 
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError
+from flatplay.scorers.kinds import get_kind
 
 FORMAT = "flatplay-scorer"
 VERSION = 1
-KINDS = ("flatnet", "openclip")
 NET_PREFIX = "net."
-_REQUIRED_ARCH = {"flatnet": ("arch", "input_size", "num_classes"), "openclip": ("model_name", "model_cfg")}
 
 
 def validate_meta(meta: Any, source: str = "metadata") -> dict[str, Any]:
@@ -53,16 +61,17 @@ def validate_meta(meta: Any, source: str = "metadata") -> dict[str, Any]:
         raise FlatplayError(f"{source}: scorer metadata version {meta.get('version')!r} is not supported "
                             f"(this flatplay reads version {VERSION})")
     kind = meta.get("kind")
-    if kind not in KINDS:
-        raise FlatplayError(f"{source}: metadata kind must be one of {list(KINDS)}, got {kind!r}")
+    if not isinstance(kind, str):
+        raise FlatplayError(f"{source}: metadata kind must be a kind name, got {kind!r}")
+    row = get_kind(kind, source)
     arch = meta.get("architecture")
-    missing = [k for k in _REQUIRED_ARCH[kind] if not isinstance(arch, dict) or k not in arch]
+    missing = [k for k in row.architecture if not isinstance(arch, dict) or k not in arch]
     if missing:
         raise FlatplayError(f"{source}: metadata architecture lacks {missing} for kind {kind!r}")
     cats = meta.get("categories")
     if not isinstance(cats, list) or not all(isinstance(c, str) for c in cats):
         raise FlatplayError(f"{source}: metadata categories must be a list of strings")
-    if kind == "flatnet" and len(cats) != int(arch["num_classes"]):
+    if "num_classes" in row.architecture and len(cats) != int(arch["num_classes"]):
         raise FlatplayError(f"{source}: {len(cats)} categories but architecture num_classes is {arch['num_classes']}")
     norm = meta.get("normalization")
     if norm is not None and not (isinstance(norm, dict) and "mean" in norm and "std" in norm):
@@ -73,22 +82,29 @@ def validate_meta(meta: Any, source: str = "metadata") -> dict[str, Any]:
     return meta
 
 
-def make_meta(kind: str, architecture: dict, categories: list[str], *, normalization: dict | None = None,
-              render: dict | None = None, prompts: dict | None = None,
-              train_config: dict | None = None) -> dict[str, Any]:
-    """Build a valid version-1 metadata dict (the helper ``train/`` and tests use)."""
+def scorer_metadata(kind: str, architecture: dict, categories: list[str], *, normalization: dict | None = None,
+                    render: dict | None = None, prompts: dict | None = None,
+                    train_config: dict | None = None) -> dict[str, Any]:
+    """The version-1 metadata of a ``kind`` scorer, checked by :func:`validate_meta` (the one writer).
+
+    ``prompts`` (``{"prefix", "suffix"}``) is stored for kinds with prompts (missing parts are
+    ``""``) and refused for the others.
+    """
     meta = {"format": FORMAT, "version": VERSION, "kind": kind, "architecture": dict(architecture),
             "categories": [str(c) for c in categories], "render": render, "normalization": normalization,
             "train_config": train_config or {}}
-    if kind == "openclip":
+    if get_kind(kind, "metadata").prompts:
         meta["prompts"] = {"prefix": "", "suffix": "", **(prompts or {})}
+    elif prompts:
+        raise ConfigError(f"prompts: scorers of kind {kind!r} have fixed classes and no prompts")
     return validate_meta(meta)
+
+
+make_meta = scorer_metadata  # the earlier name, still used by tests and benchmarks
 
 
 def save_export(path: str | os.PathLike, state_dict: dict[str, torch.Tensor], meta: dict[str, Any]) -> Path:
     """Write a portable export: safetensors weights with the metadata in the header (atomically)."""
-    from safetensors.torch import save
-
     path = Path(path)
     validate_meta(meta, str(path))
     tensors = {k: v.detach().to("cpu").contiguous().clone() for k, v in state_dict.items()}
@@ -117,8 +133,6 @@ def _is_safetensors(path: Path) -> bool:
 
 
 def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-    from safetensors import SafetensorError, safe_open
-
     try:
         with safe_open(str(path), framework="pt", device="cpu") as f:
             header = f.metadata() or {}

@@ -19,23 +19,52 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
 
 from __future__ import annotations
 
-from typing import Any
+from functools import partial
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 import torch
 from torch import nn
 
-from flatplay.errors import ConfigError
+from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.checkpoint import check_normalization
+from flatplay.scorers.kinds import LoadOptions, torch_dtype
 from flatplay.scorers.preprocess import to_flatnet_tensor
-
-ARCHS = ("compact", "flatnetlite", "flatnet")
-_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
 
 
 def _flat_features(features: nn.Module, input_size: int) -> int:
     with torch.no_grad():
         return int(features(torch.zeros(1, 1, input_size, input_size)).numel())
+
+
+def _compact(num_classes: int, input_size: int) -> nn.Module:
+    features = nn.Sequential(
+        nn.Conv2d(1, 16, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
+        nn.Conv2d(16, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten())
+    head = [nn.Linear(_flat_features(features, input_size), 64), nn.ReLU(), nn.Linear(64, num_classes)]
+    return nn.Sequential(*features, *head)
+
+
+def _two_conv(hidden: int, num_classes: int, input_size: int) -> nn.Module:
+    """REFERENCE "Flatnet": conv32-conv64-pool-FC(hidden)-FC128-FC(C) with dropout 0.25 / 0.5."""
+    features = nn.Sequential(
+        nn.Conv2d(1, 32, 3), nn.ReLU(), nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2),
+        nn.Dropout(0.25), nn.Flatten())
+    head = [nn.Linear(_flat_features(features, input_size), hidden), nn.ReLU(), nn.Dropout(0.5),
+            nn.Linear(hidden, 128), nn.ReLU(), nn.Linear(128, num_classes)]
+    return nn.Sequential(*features, *head)
+
+
+class Arch(NamedTuple):
+    """A flatnet architecture: the smallest input side its layers take and its builder."""
+
+    min_input: int
+    build: Callable[[int, int], nn.Module]  # (num_classes, input_size) -> network
+
+
+# the one table of flatnet architectures (train.FlatnetModule reads its names from here)
+ARCHS: dict[str, Arch] = {"compact": Arch(8, _compact), "flatnetlite": Arch(6, partial(_two_conv, 512)),
+                          "flatnet": Arch(6, partial(_two_conv, 2048))}
 
 
 def build_flatnet(arch: str = "compact", num_classes: int = 10, input_size: int = 28) -> nn.Module:
@@ -44,27 +73,24 @@ def build_flatnet(arch: str = "compact", num_classes: int = 10, input_size: int 
         raise ConfigError(f"arch: expected one of {list(ARCHS)}, got {arch!r}")
     if not (isinstance(num_classes, int) and num_classes >= 2):
         raise ConfigError(f"num_classes: expected an integer >= 2, got {num_classes!r}")
-    if not (isinstance(input_size, int) and input_size >= (8 if arch == "compact" else 6)):
-        raise ConfigError(f"input_size: expected an integer >= 8 for {arch!r}, got {input_size!r}")
-    if arch == "compact":
-        features = nn.Sequential(
-            nn.Conv2d(1, 16, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
-            nn.Conv2d(16, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten())
-        head = [nn.Linear(_flat_features(features, input_size), 64), nn.ReLU(), nn.Linear(64, num_classes)]
-    else:
-        hidden = 2048 if arch == "flatnet" else 512
-        features = nn.Sequential(
-            nn.Conv2d(1, 32, 3), nn.ReLU(), nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2),
-            nn.Dropout(0.25), nn.Flatten())
-        head = [nn.Linear(_flat_features(features, input_size), hidden), nn.ReLU(), nn.Dropout(0.5),
-                nn.Linear(hidden, 128), nn.ReLU(), nn.Linear(128, num_classes)]
-    return nn.Sequential(*features, *head)
+    low = ARCHS[arch].min_input
+    if not (isinstance(input_size, int) and input_size >= low):
+        raise ConfigError(f"input_size: expected an integer >= {low} for {arch!r}, got {input_size!r}")
+    return ARCHS[arch].build(num_classes, input_size)
 
 
-def dtype_of(precision: str) -> torch.dtype:
-    if precision not in _DTYPES:
-        raise ConfigError(f"precision: expected one of {list(_DTYPES)}, got {precision!r}")
-    return _DTYPES[precision]
+def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any],
+                            options: LoadOptions) -> "FlatnetScorer":
+    """The ``flatnet`` row's loader: the network of ``meta["architecture"]`` with these weights."""
+    arch = meta["architecture"]
+    net = build_flatnet(str(arch["arch"]), int(arch["num_classes"]), int(arch["input_size"]))
+    try:
+        net.load_state_dict(state_dict, strict=True)
+    except RuntimeError as e:
+        raise FlatplayError(f"checkpoint {options.source}: its weights do not fit the {arch['arch']!r} flatnet in "
+                            f"its metadata ({str(e).splitlines()[0][:160]})") from None
+    return FlatnetScorer(net, meta, device=options.device, precision=options.precision,
+                         batch_size=options.batch_size)
 
 
 class FlatnetScorer:
@@ -83,7 +109,7 @@ class FlatnetScorer:
         size = int(arch["input_size"])
         self.input_size = (size, size)
         self.device = torch.device(device)
-        self.dtype = dtype_of(precision)
+        self.dtype = torch_dtype(precision)
         self.batch_size = int(batch_size)
         self.mean, self.std = check_normalization(meta, 1)
         # channels_last: oneDNN's NHWC convolutions are 2-4x faster on a CPU for these small nets

@@ -17,7 +17,8 @@ and ViT-L/14 load through the same code): :func:`load_openclip` for ``MODEL:TAG`
 ``MODEL:/path/weights`` (safetensors or a ``weights_only`` torch file), ``MODEL:random`` (random
 weights, for tests and benchmarks) and ``local-dir:PATH`` (``open_clip_config.json`` + weights);
 :func:`openclip_from_checkpoint` for a fine-tuned CLIP saved by flatplay (metadata kind
-``"openclip"``).
+``"openclip"``). Both are the loaders of the ``openclip`` row of :mod:`flatplay.scorers.kinds`
+(:func:`openclip_from_spec` reads the ``openclip:...`` spec).
 """
 
 from __future__ import annotations
@@ -35,9 +36,10 @@ import numpy as np
 import torch
 
 from flatplay.errors import ConfigError, FlatplayError
+from flatplay.scorers.checkpoint import scorer_metadata
+from flatplay.scorers.kinds import LoadOptions, check_precision, torch_dtype
 from flatplay.scorers.preprocess import to_clip_tensor
 
-PRECISIONS = ("fp32", "bf16", "fp16")
 RANDOM = "random"
 CACHE_ENV = "FLATPLAY_DOWNLOAD"  # set to 1 to let open_clip download weights that are not cached
 
@@ -56,7 +58,7 @@ class OpenClipScorer:
         self.device = torch.device(device)
         self.precision = precision
         self.batch_size = batch_size
-        self.input_dtype = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}[precision]
+        self.input_dtype = torch_dtype(precision)
         pp = dict(model.visual.preprocess_cfg)
         size = pp["size"]
         self.input_size: tuple[int, int] = (size, size) if isinstance(size, int) else tuple(size)
@@ -147,11 +149,6 @@ def unique_rows(images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --- loading -------------------------------------------------------------------------------------
-def _check_precision(precision: str) -> None:
-    if precision not in PRECISIONS:
-        raise ConfigError(f"precision: expected one of {list(PRECISIONS)}, got {precision!r}")
-
-
 def cached_tag_file(model_name: str, tag: str) -> str | None:
     """The local file holding open_clip's weights for ``model_name:tag`` if they are cached, else None."""
     import open_clip
@@ -207,9 +204,7 @@ def _tokenizer(model_name: str) -> Any:
 
 
 def _meta_for(model_name: str, model_cfg: dict | None, categories, prefix, suffix, pp: dict) -> dict:
-    from flatplay.scorers.checkpoint import make_meta
-
-    return make_meta("openclip", {"model_name": model_name, "model_cfg": model_cfg}, list(categories or []),
+    return scorer_metadata("openclip", {"model_name": model_name, "model_cfg": model_cfg}, list(categories or []),
                      normalization={"mean": list(pp["mean"]), "std": list(pp["std"])},
                      prompts={"prefix": prefix, "suffix": suffix})
 
@@ -225,7 +220,7 @@ def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", pr
     """
     import open_clip
 
-    _check_precision(precision)
+    check_precision(precision)
     spec = f"openclip:{model}:{pretrained}"
     kwargs: dict[str, Any] = {}
     if model == "local-dir":
@@ -272,24 +267,34 @@ def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", pr
                           device=device, precision=precision, batch_size=batch_size)
 
 
-def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any], *, source: str,
-                             device: str = "cpu", precision: str = "fp32", batch_size: int = 256,
-                             categories: list[str] | None = None, prefix: str | None = None,
-                             suffix: str | None = None) -> OpenClipScorer:
+def openclip_from_spec(rest: str, options: LoadOptions) -> OpenClipScorer:
+    """The ``openclip`` row's spec loader: ``rest`` is ``MODEL:PRETRAINED`` or ``local-dir:PATH``."""
+    model, sep, pretrained = rest.partition(":")
+    if not model or not sep or not pretrained:
+        raise ConfigError(f"scorer: {options.source!r} must be openclip:MODEL:PRETRAINED (a tag, a weights file or "
+                          "'random') or openclip:local-dir:PATH")
+    return load_openclip(model, pretrained, device=options.device, precision=options.precision,
+                         batch_size=options.batch_size, categories=options.categories, prefix=options.prefix,
+                         suffix=options.suffix)
+
+
+def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any],
+                             options: LoadOptions) -> OpenClipScorer:
     """A fine-tuned CLIP saved by flatplay (metadata kind ``"openclip"``) as an :class:`OpenClipScorer`.
 
     The architecture is ``model_name`` (an open_clip built-in) or, when ``model_cfg`` is given, that
     open_clip config, built through open_clip's own local-dir loader; the weights are then loaded
-    strictly. Categories and prompts default to those in the metadata.
+    strictly. Categories and prompts default to those in the metadata (``options`` override them
+    when given).
     """
     import open_clip
 
-    _check_precision(precision)
+    precision, device, source = check_precision(options.precision), options.device, options.source
     arch = meta["architecture"]
     prompts = meta.get("prompts") or {}
-    prefix = prompts.get("prefix", "") if prefix is None else prefix
-    suffix = prompts.get("suffix", "") if suffix is None else suffix
-    categories = list(meta["categories"]) if categories is None else categories
+    prefix = options.prefix or prompts.get("prefix", "")
+    suffix = options.suffix or prompts.get("suffix", "")
+    categories = list(meta["categories"]) if options.categories is None else options.categories
     what = f"checkpoint {source}"
     if arch.get("model_cfg"):
         with tempfile.TemporaryDirectory(prefix="flatplay-clip-") as tmp:
@@ -312,4 +317,4 @@ def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str
         raise FlatplayError(f"{what}: its weights do not fit the {arch['model_name']} architecture in its "
                             f"metadata ({str(e).splitlines()[0][:160]})") from None
     return OpenClipScorer(net, tokenizer, meta=meta, categories=categories, prefix=prefix, suffix=suffix,
-                          device=device, precision=precision, batch_size=batch_size)
+                          device=device, precision=precision, batch_size=options.batch_size)

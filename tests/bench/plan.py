@@ -1,7 +1,7 @@
 """Benchmark: one free-play planning step end to end, with its time split.
 
-Times one iCEM env step (Section 2.4) from a plan config: rollout in the env core, render, scoring
-(semantics / closeness), RaIR and the optimizer itself, plus evaluations per second and the share of
+Times one iCEM env step (Section 2.4) from a plan config: rollout in the env core, render, each
+reward term (semantics, regularity, closeness) and the optimizer itself, plus evaluations per second and the share of
 unique evaluations. The baseline, run in the same process on the same states, scores every imagined
 state (no dedupe); the ratio is baseline seconds / deduped seconds.
 
@@ -26,7 +26,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from plan.config import from_dict  # noqa: E402
-from plan.freeplay import FreePlay, StateScorer, build  # noqa: E402
+from plan.freeplay import FreePlay, build  # noqa: E402
 
 DEFAULT = {
     "env": {"name": "shapegrid", "params": {}},
@@ -80,13 +80,13 @@ def main() -> None:
     evals = unique = 0
     t0 = time.perf_counter()
     states_seen = []
-    real_score = play.scorer.parts
+    real_parts = play.reward.parts
 
     def parts(states):  # keep the imagined states for the baseline
         states_seen.append(states.copy())
-        return real_score(states)
+        return real_parts(states)
 
-    play.scorer.parts = parts
+    play.reward.parts = parts
     for _ in range(args.steps):
         rec = play.step()
         evals += rec["evaluations"]
@@ -95,12 +95,11 @@ def main() -> None:
     split = {k: v / args.steps for k, v in play.timings.items()}
 
     # baseline: score every imagined state of the same steps (no dedupe), same process
-    baseline = StateScorer(play.core, play.setup.terms)
     t1 = time.perf_counter()
     for states in states_seen:
-        baseline.score(states)
+        play.reward.score(states)
     baseline_scoring = (time.perf_counter() - t1) / args.steps
-    deduped_scoring = split["render"] + split["scoring"] + split["rair"]
+    deduped_scoring = split["render"] + sum(split[name] for name in play.names)
 
     result = {
         "env": cfg.env.name, "scorer": cfg.reward.semantics.scorer if cfg.reward.semantics.enabled else None,

@@ -1,4 +1,5 @@
-"""The comparison report: metrics.json, metrics.csv, report.md and plots, all written atomically.
+"""The comparison report: metrics.json, metrics.csv, report.md and plots, all written atomically
+(:mod:`flatplay.atomic`) from the metrics document of :func:`plan.compare.run.run_compare`.
 
 Plots follow the thesis figures: entropy trajectories over the random rollouts (Fig. E.1/E.2, Fig.
 3.4), false- vs true-positive mean entropy (Fig. 3.15: points above the diagonal discern random
@@ -45,6 +46,7 @@ def summary_row(m: dict) -> dict[str, Any]:
 
 
 def to_csv(doc: dict) -> str:
+    """metrics.csv: one row of :func:`summary_row` per model (NaN as an empty cell)."""
     rows = [summary_row(m) for m in doc["models"]]
     fields: list[str] = []
     for r in rows:
@@ -83,6 +85,7 @@ def results_table(doc: dict) -> str:
 
 
 def resolution_table(doc: dict) -> str:
+    """The markdown table of the resolution study (accuracy / top probability per grid size), or ""."""
     models = [m for m in doc["models"] if m.get("resolution")]
     if not models:
         return ""
@@ -97,6 +100,7 @@ def resolution_table(doc: dict) -> str:
 
 
 def report_markdown(doc: dict, title: str, plots: dict[str, str]) -> str:
+    """report.md: what was sampled, the results table, image sets, resolution, post hoc runs, plots."""
     smp = doc["samples"]
     boot = doc["bootstrap"]
     parts = [
@@ -239,6 +243,7 @@ def plot_posthoc(doc: dict, path: Path) -> None:
 
 
 def write_plots(doc: dict, out: Path) -> dict[str, str]:
+    """Draw every plot that has data into ``out``: ``{key: file name}`` (:data:`PLOTS`)."""
     import matplotlib
 
     matplotlib.use("Agg")

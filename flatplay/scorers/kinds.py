@@ -1,0 +1,155 @@
+"""The table of scorer kinds: which loader a spec prefix or a checkpoint's metadata kind uses.
+
+A kind is one row, added with :func:`register_kind` (docs/INTERFACES.md "How to add a scorer kind")::
+
+    register_kind("mykind", architecture=("input_size", "num_classes"),
+                  from_checkpoint=load_mykind,      # (state_dict, meta, LoadOptions) -> Scorer
+                  from_spec=None,                   # (rest, LoadOptions) -> Scorer, for "mykind:REST" specs
+                  prompts=False)                    # True: the scorer takes prompts (CLIP-like)
+
+* ``name`` is the metadata ``"kind"`` of its checkpoints and, with ``from_spec``, the spec prefix
+  ``name:`` (``openclip:MODEL:TAG``);
+* ``architecture`` names the keys its metadata ``"architecture"`` must have (checked by
+  :func:`flatplay.scorers.checkpoint.validate_meta`, the one reader of metadata);
+* ``from_checkpoint`` builds a scorer from a checkpoint's weights (``dict[str, torch.Tensor]``
+  on the CPU) and its validated metadata;
+* ``prompts=False`` marks a classifier with fixed classes: :func:`flatplay.scorers.load_scorer`
+  then refuses ``prefix``/``suffix`` and ``categories`` other than the checkpoint's own before the
+  loader runs, so a loader only honours ``device``, ``precision`` and ``batch_size``.
+
+The two kinds that ship (``flatnet``, ``openclip``) are registered at the bottom of this module
+with the same call. :data:`PRECISIONS` is the one map of precision names to torch dtypes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+from flatplay.errors import ConfigError, FlatplayError
+
+# precision name -> torch dtype name (one map for every kind, the score CLI and training)
+PRECISIONS: dict[str, str] = {"fp32": "float32", "bf16": "bfloat16", "fp16": "float16"}
+RESERVED_PREFIXES = ("builtin",)  # spec prefixes load_scorer handles itself
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadOptions:
+    """What :func:`flatplay.scorers.load_scorer` passes to a kind's loader (already checked).
+
+    ``source`` is the spec or file being loaded, for messages. ``categories`` is None or a list of
+    names; ``prefix``/``suffix`` are the prompt template (empty for classifier kinds).
+    """
+
+    source: str
+    device: str = "cpu"
+    precision: str = "fp32"
+    batch_size: int = 256
+    categories: list[str] | None = None
+    prefix: str = ""
+    suffix: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class ScorerKind:
+    """One row of the kinds table (see the module docstring)."""
+
+    name: str
+    architecture: tuple[str, ...]
+    from_checkpoint: Callable[[dict[str, Any], dict[str, Any], LoadOptions], Any] | None = None
+    from_spec: Callable[[str, LoadOptions], Any] | None = None
+    prompts: bool = False
+
+
+_TABLE: dict[str, ScorerKind] = {}
+
+
+def register_kind(name: str, *, architecture: tuple[str, ...] | list[str],
+                  from_checkpoint: Callable[[dict[str, Any], dict[str, Any], LoadOptions], Any] | None = None,
+                  from_spec: Callable[[str, LoadOptions], Any] | None = None,
+                  prompts: bool = False) -> ScorerKind:
+    """Add the scorer kind ``name`` to the table; returns its row.
+
+    Registering the same row again is a no-op; a different row under a taken name is refused.
+    """
+    if not (isinstance(name, str) and name.isidentifier()):
+        raise ConfigError(f"register_kind: name must be an identifier (letters, digits, _), got {name!r}")
+    if name in RESERVED_PREFIXES:
+        raise ConfigError(f"register_kind: {name!r} is a spec prefix flatplay reserves ({list(RESERVED_PREFIXES)})")
+    if isinstance(architecture, str) or not all(isinstance(k, str) for k in architecture):
+        raise ConfigError(f"register_kind: architecture must be a tuple of key names, got {architecture!r}")
+    if from_checkpoint is None and from_spec is None:
+        raise ConfigError(f"register_kind: kind {name!r} needs from_checkpoint, from_spec or both")
+    for what, fn in (("from_checkpoint", from_checkpoint), ("from_spec", from_spec)):
+        if fn is not None and not callable(fn):
+            raise ConfigError(f"register_kind: {what} of kind {name!r} must be callable, got {fn!r}")
+    row = ScorerKind(name, tuple(architecture), from_checkpoint, from_spec, bool(prompts))
+    if name in _TABLE and _TABLE[name] != row:
+        raise ConfigError(f"register_kind: a different scorer kind {name!r} is already registered")
+    _TABLE[name] = row
+    return row
+
+
+def kind_names() -> list[str]:
+    """The registered kinds, in registration order."""
+    return list(_TABLE)
+
+
+def get_kind(name: str, source: str = "scorer") -> ScorerKind:
+    """The row of kind ``name``; a one-line error naming ``source`` when there is none."""
+    if name not in _TABLE:
+        raise FlatplayError(f"{source}: scorer kind {name!r} is not registered (kinds: {kind_names()}; a kind "
+                            "added with flatplay.scorers.register_kind must be registered in this process first)")
+    return _TABLE[name]
+
+
+def spec_kind(spec: str) -> tuple[ScorerKind, str] | None:
+    """``(row, rest)`` when ``spec`` is ``NAME:REST`` for a kind with ``from_spec``, else None."""
+    name, sep, rest = spec.partition(":")
+    row = _TABLE.get(name) if sep else None
+    return (row, rest) if row is not None and row.from_spec is not None else None
+
+
+def spec_prefixes() -> list[str]:
+    """Kinds that read ``NAME:REST`` specs."""
+    return [k.name for k in _TABLE.values() if k.from_spec is not None]
+
+
+def check_precision(precision: str) -> str:
+    """``precision`` if it is a key of :data:`PRECISIONS`, else a ConfigError naming it."""
+    if precision not in PRECISIONS:
+        raise ConfigError(f"precision: expected one of {list(PRECISIONS)}, got {precision!r}")
+    return precision
+
+
+def torch_dtype(precision: str):
+    """The torch dtype of ``precision`` (``"fp32"`` -> ``torch.float32``)."""
+    import torch  # here, not at the top: the table is read by `flatplay --help` paths without torch
+
+    return getattr(torch, PRECISIONS[check_precision(precision)])
+
+
+# --- the kinds that ship ---------------------------------------------------------------------------
+# Their loaders import torch / open_clip, so the rows point at these small functions, which import
+# the loader modules only when a scorer of that kind is loaded.
+def _flatnet_checkpoint(state_dict: dict[str, Any], meta: dict[str, Any], options: LoadOptions):
+    from flatplay.scorers.flatnet import flatnet_from_checkpoint
+
+    return flatnet_from_checkpoint(state_dict, meta, options)
+
+
+def _openclip_checkpoint(state_dict: dict[str, Any], meta: dict[str, Any], options: LoadOptions):
+    from flatplay.scorers.openclip import openclip_from_checkpoint
+
+    return openclip_from_checkpoint(state_dict, meta, options)
+
+
+def _openclip_spec(rest: str, options: LoadOptions):
+    from flatplay.scorers.openclip import openclip_from_spec
+
+    return openclip_from_spec(rest, options)
+
+
+register_kind("flatnet", architecture=("arch", "input_size", "num_classes"), from_checkpoint=_flatnet_checkpoint)
+register_kind("openclip", architecture=("model_name", "model_cfg"), from_checkpoint=_openclip_checkpoint,
+              from_spec=_openclip_spec, prompts=True)

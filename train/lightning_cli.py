@@ -1,0 +1,129 @@
+"""The LightningCLI behind ``flatplay train`` (:mod:`train.cli` parses nothing itself and imports
+this module only when a subcommand runs, so that ``flatplay train --help`` needs no torch).
+
+flatplay's defaults on top of Lightning's: CSV logs under ``runs/train``, the last checkpoint kept
+(a link to the latest checkpoint when nothing is monitored, so one file is written), checkpoint
+files written atomically, a ``--threads`` option that ``--trainer.deterministic true`` fixes to 1,
+and the run directory / checkpoint path printed at the start / end of ``fit``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Optional
+
+from lightning.pytorch.cli import LightningCLI
+
+# torch's intra-op thread count under trainer.deterministic when --threads is not given: CPU
+# reductions (convolution backward, matmul) split their sums by thread, so the trained weights
+# depend on the thread count; one thread makes them the same on every machine of a kind.
+DETERMINISTIC_THREADS = 1
+
+
+class TrainCLI(LightningCLI):
+    """LightningCLI with flatplay's defaults (see the module docstring)."""
+
+    def add_arguments_to_parser(self, parser) -> None:
+        from lightning.pytorch.callbacks import ModelCheckpoint
+
+        parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
+        parser.set_defaults({"checkpoint.save_last": True})
+        parser.add_argument("--threads", type=Optional[int], default=None,
+                            help="CPU threads for torch (torch.set_num_threads); default: torch's own, or "
+                                 f"{DETERMINISTIC_THREADS} with --trainer.deterministic true")
+
+    def before_instantiate_classes(self) -> None:
+        """Pin torch's thread count (``--threads``; 1 under ``trainer.deterministic``) and keep one
+        checkpoint file when last == latest (no monitor: ``save_last="link"``)."""
+        import torch
+
+        from flatplay.errors import ConfigError
+
+        config = self.config[self.subcommand] if self.subcommand else self.config
+        threads = config.get("threads")
+        if threads is None and config.trainer.get("deterministic") not in (None, False):
+            threads = DETERMINISTIC_THREADS
+        if threads is not None:
+            if threads < 1:
+                raise ConfigError(f"threads must be >= 1, got {threads}")
+            torch.set_num_threads(int(threads))
+        ckpt = config.get("checkpoint")
+        if ckpt is not None and ckpt.get("monitor") is None and ckpt.get("save_last") is True:
+            # with no monitor the kept top-k checkpoint is always the latest one, the same content
+            # as last.ckpt: last.ckpt becomes a link to it instead of a second copy
+            ckpt.save_last = "link"
+
+    def instantiate_classes(self) -> None:
+        """Report a user mistake in a model/data argument as one line (jsonargparse wraps it)."""
+        from flatplay.errors import FlatplayError
+
+        try:
+            super().instantiate_classes()
+        except Exception as e:  # noqa: BLE001 - unwrap to the FlatplayError if there is one
+            cause: BaseException | None = e
+            while cause is not None and not isinstance(cause, FlatplayError):
+                cause = cause.__cause__ or cause.__context__
+            if cause is None:
+                raise
+            raise cause from None
+
+    def instantiate_trainer(self, **kwargs):
+        from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+        from train.checkpoint_io import AtomicCheckpointIO
+
+        trainer = super().instantiate_trainer(**kwargs)
+        if type(trainer.strategy.checkpoint_io) is TorchCheckpointIO:  # the user chose none of their own
+            trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+        return trainer
+
+    def before_fit(self) -> None:
+        if self.trainer.is_global_zero:
+            import torch
+
+            print(f"flatplay train: run directory {_shown(self.trainer.log_dir)} "
+                  f"(torch threads: {torch.get_num_threads()})", flush=True)
+
+    def after_fit(self) -> None:
+        callback = self.trainer.checkpoint_callback
+        if not self.trainer.is_global_zero or callback is None:
+            return
+        last, best = callback.last_model_path, callback.best_model_path
+        if last:
+            target = f" -> {Path(os.readlink(last)).name}" if os.path.islink(last) else ""
+            print(f"flatplay train: checkpoint {_shown(last)}{target}", flush=True)
+        if best and (not last or os.path.realpath(best) != os.path.realpath(last)):
+            print(f"flatplay train: best checkpoint {_shown(best)}", flush=True)
+
+
+def _shown(path: str | None) -> str:
+    """``path`` as the user can find it: relative paths say they are relative to the current directory."""
+    if not path:
+        return "(none)"
+    return path if os.path.isabs(path) else f"{path} (relative to {os.getcwd()})"
+
+
+def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
+    from jsonargparse import lazy_instance
+    from lightning.pytorch.loggers import CSVLogger
+
+    # imported so that their short names (--model FlatnetModule) resolve as Lightning subclasses
+    from train.datamodules import ClipRendersDataModule, DigitsGridDataModule  # noqa: F401
+    from train.flatnet_module import FlatnetModule  # noqa: F401
+
+    defaults = {"logger": lazy_instance(CSVLogger, save_dir="runs/train"), "log_every_n_steps": 10}
+    return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run,
+                    trainer_defaults=defaults, save_config_kwargs={"overwrite": True},
+                    parser_kwargs={"prog": "flatplay train"})
+
+
+def run(argv: list[str]) -> None:
+    """Run ``flatplay train`` with ``argv`` (a subcommand first)."""
+    import warnings
+
+    # Lightning 2.6 calls jsonargparse APIs that jsonargparse 4.49+ deprecates: not the user's concern
+    os.environ.setdefault("JSONARGPARSE_DEPRECATION_WARNINGS", "off")
+    with warnings.catch_warnings():  # flatplay passes its own argv on purpose
+        warnings.filterwarnings("ignore", message=".*args parameter is intended.*")
+        make_cli(argv)
