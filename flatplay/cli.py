@@ -2,7 +2,8 @@
 
 Each subcommand lives in the module that does its job and exposes ``main(argv) -> int``; this file
 only dispatches, importing a subcommand's module when it is asked for so that ``flatplay --help``
-stays fast. User mistakes (:class:`flatplay.errors.FlatplayError`) print one line and exit 2.
+stays fast. User mistakes (:class:`flatplay.errors.FlatplayError`) print one line and exit 2;
+Ctrl-C exits 130 and SIGTERM 143, each with one line (a command may say more, e.g. how to resume).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def _usage() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from flatplay.errors import FlatplayError
+    from flatplay.errors import FlatplayError, exit_status, sigterm_as_interrupt, signal_name
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
@@ -51,14 +52,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flatplay: error: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
     try:
-        module = importlib.import_module(COMMANDS[name][0])
-        return int(module.main(rest) or 0)
+        with sigterm_as_interrupt():  # SIGTERM unwinds like Ctrl-C (exit 143 instead of 130)
+            module = importlib.import_module(COMMANDS[name][0])
+            return int(module.main(rest) or 0)
     except FlatplayError as e:
-        print(f"flatplay {name}: error: {e}", file=sys.stderr)
+        message = " ".join(line.strip() for line in str(e).splitlines() if line.strip())
+        print(f"flatplay {name}: error: {message}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"flatplay {name}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        print(f"flatplay {name}: interrupted ({signal_name(e)})", file=sys.stderr)
+        return exit_status(e)
 
 
 if __name__ == "__main__":

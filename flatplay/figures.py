@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from flatplay.envs import geometry as geo
 from flatplay.errors import ConfigError
 
 FIGURES_FILE = Path(__file__).parent / "data" / "files" / "figures.json"
@@ -73,4 +74,102 @@ def augment_figure(state: np.ndarray, rng: np.random.Generator, max_shift: float
     pieces[:, :2] = centre + rel @ np.array([[c, s], [-s, c]]) + rng.uniform(-max_shift, max_shift, size=2)
     pieces[:, 2] += theta
     out[:28] = pieces.reshape(-1)
+    return out
+
+
+# --- training augmentations (ClipRendersDataModule(labelled="figures"), builtin:tangram) -----------
+def piece_area_fractions() -> np.ndarray:
+    """``[7]`` each piece's share of the figure's area (large triangles 1/4, medium triangle, square
+    and parallelogram 1/8, small triangles 1/16; the shares sum to 1)."""
+    areas = geo.polygon_areas(geo.BASE_SHAPES)  # the padded 4th triangle vertex is collinear: same area
+    return areas / areas.sum()
+
+
+def mirror_figure(state: np.ndarray) -> np.ndarray:
+    """The figure reflected about the vertical line through its mean pivot: ``x -> 2 c - x`` for the
+    pivots, and each piece mirrored in place (flip bit toggled, angle negated), which is exact for the
+    pose convention of :func:`flatplay.envs.geometry.transform` (flip, rotate, translate)."""
+    out = np.array(state, dtype=np.float64)
+    pieces = out[:28].reshape(7, 4)
+    centre = pieces[:, 0].mean()
+    pieces[:, 0] = 2.0 * centre - pieces[:, 0]
+    pieces[:, 2] = (-pieces[:, 2]) % 2.0
+    pieces[:, 3] = 1.0 - pieces[:, 3]
+    out[:28] = pieces.reshape(-1)
+    return out
+
+
+def rotate_figure(state: np.ndarray, theta: float) -> np.ndarray:
+    """The figure turned rigidly by ``theta`` (units of pi, counter-clockwise) about its mean pivot."""
+    out = np.array(state, dtype=np.float64)
+    pieces = out[:28].reshape(7, 4)
+    c, s = math.cos(math.pi * theta), math.sin(math.pi * theta)
+    centre = pieces[:, :2].mean(axis=0)
+    pieces[:, :2] = centre + (pieces[:, :2] - centre) @ np.array([[c, s], [-s, c]])
+    pieces[:, 2] = (pieces[:, 2] + theta) % 2.0
+    out[:28] = pieces.reshape(-1)
+    return out
+
+
+def figure_bounds(state: np.ndarray, pieces: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(low [2], high [2])``: the bounding box of the true corners of ``pieces`` (default all)."""
+    verts = geo.piece_vertices(np.asarray(state, dtype=np.float64)[:28].reshape(7, 4))
+    keep = geo.REAL_VERTEX.copy()
+    if pieces is not None:
+        keep &= np.isin(np.arange(7), pieces)[:, None]
+    corners = verts[keep]
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def place_figure(state: np.ndarray, rng: np.random.Generator, max_rotation: float, mirror: bool = False,
+                 margin: float = 0.0) -> np.ndarray:
+    """A random rigid placement of a figure anywhere in the unit canvas: mirrored with probability 1/2
+    (when ``mirror``), turned by an angle drawn from ``[-max_rotation, max_rotation]`` (units of pi),
+    then shifted by a uniform offset over every position that keeps all its corners at least
+    ``margin`` inside the canvas (a figure larger than the canvas is centred)."""
+    out = np.array(state, dtype=np.float64)
+    if mirror and rng.random() < 0.5:
+        out = mirror_figure(out)
+    out = rotate_figure(out, rng.uniform(-max_rotation, max_rotation) if max_rotation > 0 else 0.0)
+    low, high = figure_bounds(out)
+    lo, hi = margin - low, 1.0 - margin - high  # allowed shifts per axis
+    shift = np.where(lo <= hi, rng.uniform(np.minimum(lo, hi), np.maximum(lo, hi)), (lo + hi) / 2)
+    out[:28].reshape(7, 4)[:, :2] += shift
+    return out
+
+
+def jitter_pieces(state: np.ndarray, rng: np.random.Generator, max_shift: float, max_rotation: float) -> np.ndarray:
+    """Every piece moved on its own by a small offset from ``[-max_shift, max_shift]^2`` (canvas units)
+    and turned by an angle from ``[-max_rotation, max_rotation]`` (units of pi): a hand-made, slightly
+    imprecise copy of the figure (pieces may then touch or overlap a little)."""
+    out = np.array(state, dtype=np.float64)
+    pieces = out[:28].reshape(7, 4)
+    pieces[:, :2] += rng.uniform(-max_shift, max_shift, size=(7, 2))
+    pieces[:, 2] = (pieces[:, 2] + rng.uniform(-max_rotation, max_rotation, size=7)) % 2.0
+    out[:28] = pieces.reshape(-1)
+    return out
+
+
+def displace_pieces(state: np.ndarray, rng: np.random.Generator, pieces, max_tries: int = 100) -> np.ndarray:
+    """The figure with each piece of ``pieces`` moved to a random position and angle in the canvas,
+    rejection-sampled (``max_tries`` per piece) so that it lies inside the canvas and overlaps no other
+    piece; after ``max_tries`` the last candidate inside the canvas is kept even if it overlaps."""
+    out = np.array(state, dtype=np.float64)
+    poses = out[:28].reshape(7, 4)
+    for p in np.atleast_1d(np.asarray(pieces, dtype=np.int64)):
+        others = np.delete(np.arange(7), p)
+        fallback = None
+        for _ in range(max_tries):
+            cand = poses[p].copy()
+            cand[:2] = rng.uniform(0.0, 1.0, size=2)
+            cand[2] = rng.uniform(0.0, 2.0)
+            verts = geo.transform(geo.BASE_SHAPES[p], cand)
+            if not geo.inside_box(verts, (0.0, 0.0, 1.0, 1.0)).all():
+                continue
+            fallback = cand
+            if not geo.overlaps(verts[None], geo.transform(geo.BASE_SHAPES[others], poses[others])).any():
+                break
+        if fallback is not None:
+            poses[p] = fallback
+    out[:28] = poses.reshape(-1)
     return out

@@ -6,6 +6,12 @@ config or a scorer that does not fit the environment before the first step, and 
 per seed with a progress bar (current reward, top class, evaluations per second). With several
 seeds each goes to ``DIR/seed_K`` and ``DIR`` gets ``aggregate.png`` / ``aggregate.json``.
 
+Before any work: ``--out`` must be a writable folder (not a file, not under /proc or /dev), at
+most :data:`MAX_SEEDS` seeds, every run directory free (another process holding one is refused)
+and, with ``--resume``, valid (:func:`plan.rundir.validate`). ``--resume`` of a folder with no run
+starts one and says so; finished runs are left untouched. Ctrl-C or SIGTERM (under ``flatplay``)
+stops with one line saying how to resume (exit 130 / 143).
+
 From code: ``main(argv) -> int`` with the same arguments; ``on_start(run_dir)``,
 ``on_step(record, state)`` and ``on_end(run_dir)`` hooks (lists of callables, e.g. experiment tracking)
 are passed to every episode (:class:`plan.freeplay.FreePlay`). ``flatplay demo`` lives in
@@ -15,7 +21,9 @@ are passed to every episode (:class:`plan.freeplay.FreePlay`). ``flatplay demo``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import shlex
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -23,32 +31,46 @@ from jsonargparse import ActionConfigFile, ArgumentParser, Namespace
 from tqdm import tqdm
 
 from flatplay import atomic
+from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError
-from plan.config import EnvConfig, PlanConfig, PlannerConfig, RewardConfig, RunConfig, from_dict, validate
+from plan import config
+from plan.config import EnvConfig, PlanConfig, PlannerConfig, RunConfig, from_dict, validate
 from plan.freeplay import FreePlay, build
 from plan.plots import plot_aggregate
-from plan.rundir import STEPS, RunDir, read_steps
+from plan.rundir import LOCK_HINT, STEPS, RunDir, read_steps
+from plan.tracking import plan_tracking
 
 SECTIONS = ("env", "reward", "planner", "run")
 
 
+MAX_SEEDS = 10_000  # one command plays at most this many seeds (each is a full run)
+
+
 def parse_seeds(text: str | None) -> list[int] | None:
-    """``"0-9"`` -> 0..9, ``"1,4,7"`` -> [1, 4, 7], ``"3"`` -> [3]."""
+    """``"0-9"`` -> 0..9, ``"1,4,7"`` -> [1, 4, 7], ``"3"`` -> [3]; at most :data:`MAX_SEEDS`
+    distinct non-negative seeds (ranges are sized before any list is built)."""
     if text is None:
         return None
-    seeds: list[int] = []
+    parts: list[tuple[int, int]] = []
     try:
         for part in str(text).split(","):
             part = part.strip()
             if "-" in part[1:]:
-                lo, hi = part.split("-", 1)
-                seeds += list(range(int(lo), int(hi) + 1))
+                lo, hi = part[0] + part[1:].split("-", 1)[0], part[1:].split("-", 1)[1]
+                parts.append((int(lo), int(hi)))
             else:
-                seeds.append(int(part))
+                parts.append((int(part), int(part)))
     except ValueError:
         raise ConfigError(f"--seeds must look like 0-9 or 1,4,7, got {text!r}") from None
-    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise ConfigError(f"--seeds must name distinct non-negative seeds, got {text!r}")
+    if any(lo < 0 or hi < lo for lo, hi in parts):
+        raise ConfigError(f"--seeds must name non-negative seeds in increasing ranges (lo-hi), got {text!r}")
+    total = sum(hi - lo + 1 for lo, hi in parts)
+    if total > MAX_SEEDS:
+        raise ConfigError(f"--seeds names {total} seeds, more than the {MAX_SEEDS} one command may play; "
+                          f"split them over several commands")
+    seeds = [seed for lo, hi in parts for seed in range(lo, hi + 1)]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds must name distinct seeds, got {text!r}")
     return seeds
 
 
@@ -57,12 +79,14 @@ def make_parser() -> ArgumentParser:
                             description="Free play with iCEM and a semantic reward (Sections 2.4, 3.5).")
     parser.add_argument("--config", action=ActionConfigFile, help="plan YAML (configs/plan/*.yaml)")
     parser.add_argument("--env", type=EnvConfig, default=EnvConfig())
-    parser.add_argument("--reward", type=RewardConfig, default=RewardConfig())
+    parser.add_argument("--reward", type=config.RewardConfig, default=config.RewardConfig())  # after register_term
     parser.add_argument("--planner", type=PlannerConfig, default=PlannerConfig())
     parser.add_argument("--run", type=RunConfig, default=RunConfig())
     parser.add_argument("--seeds", type=str, default=None, help="several seeds: 0-9 or 1,4,7 (overrides run.seed)")
     parser.add_argument("--out", type=str, default=None, help="run directory (default runs/<config name>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last step")
+    parser.add_argument("--wandb", choices=["online", "offline", "disabled"], default=None,
+                        help="shorthand for --run.wandb.mode (plan.tracking; default disabled)")
     return parser
 
 
@@ -83,7 +107,10 @@ def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
     except argparse.ArgumentError as e:  # what jsonargparse raises for a bad value, key or file
         raise ConfigError(_first_line(e)) from None
     try:
-        cfg = from_dict({k: _plain(ns[k]) for k in SECTIONS})
+        sections = {k: _plain(ns[k]) for k in SECTIONS}
+        if ns.wandb is not None:
+            sections["run"] = {**sections["run"], "wandb": {**(sections["run"].get("wandb") or {}), "mode": ns.wandb}}
+        cfg = from_dict(sections)
     except FlatplayError:
         raise
     except (TypeError, ValueError) as e:  # a value of the wrong kind reaching a dataclass check
@@ -116,9 +143,14 @@ def main(argv: list[str] | None = None, *, on_start: Iterable[Callable[[Path], N
     except _Exit as e:
         return e.code
     config_name = Path(_config_path(argv) or "plan").stem
-    out = Path(ns.out) if ns.out else Path("runs") / config_name
-    return play_all(cfg, out, parse_seeds(ns.seeds), resume=ns.resume, title=config_name,
-                    hooks={"on_start": list(on_start), "on_step": list(on_step), "on_end": list(on_end)})
+    out = atomic.check_output_folder(ns.out if ns.out is not None else Path("runs") / config_name)
+    seeds = parse_seeds(ns.seeds)
+    try:
+        return play_all(cfg, out, seeds, resume=ns.resume, title=config_name,
+                        hooks={"on_start": list(on_start), "on_step": list(on_step), "on_end": list(on_end)})
+    except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM under flatplay.errors.sigterm_as_interrupt
+        again = shlex.join(["flatplay", "plan", *argv, *([] if ns.resume else ["--resume"])])
+        raise type(e)(f"{out} is resumable: {again}") from None
 
 
 def _config_path(argv: list[str]) -> str | None:
@@ -136,50 +168,67 @@ def with_seed(cfg: PlanConfig, seed: int) -> PlanConfig:
 
 
 def play_all(cfg: PlanConfig, out: Path, seeds: list[int] | None, resume: bool = False, title: str = "",
-             progress: bool = True, hooks: dict[str, list] | None = None) -> int:
-    """Run one episode per seed (refusing misfits before the first), then the aggregate.
+             progress: bool = True, hooks: dict[str, list] | None = None, *, overwrite: bool = False) -> int:
+    """Run one episode per seed (refusing misfits and damaged run directories before the first),
+    then the aggregate.
 
-    ``seeds=None``: one run of ``cfg`` into ``out``; else one run per seed into ``out/seed_K``.
-    ``hooks``: ``{"on_start": [...], "on_step": [...], "on_end": [...]}`` for every episode."""
+    ``seeds=None``: one run of ``cfg`` into ``out``; else one run per seed into ``out/seed_K`` (and
+    ``out`` is locked for the whole command). With ``resume`` a run directory that holds no run
+    starts a new one and a finished one is left untouched (each said in one line). ``overwrite``:
+    start afresh over an earlier run. ``hooks``: ``{"on_start": [...], "on_step": [...],
+    "on_end": [...]}`` for every episode."""
+    out = atomic.check_output_folder(out)
     runs = [(out, cfg)] if seeds is None else [(out / f"seed_{s}", with_seed(cfg, s)) for s in seeds]
-    for run_dir, run_cfg in runs:
-        RunDir(run_dir).check(run_cfg, resume)
-    models: dict[tuple, Any] = {}  # each scorer is loaded once for all seeds
-    summaries = []
-    for (run_dir, run_cfg), seed in zip(runs, seeds or [None]):
-        setup = build(run_cfg, models)
-        label = title if seed is None else f"seed {seed}"
-        summaries.append(play_one(setup, run_dir, resume, progress, label=label, hooks=hooks))
-        print(f"flatplay plan: {run_dir}: {describe(summaries[-1])}")
     if seeds is not None:
-        write_aggregate(out, seeds, summaries, title)
-        print(f"flatplay plan: aggregate of {len(seeds)} seeds in {out}")
+        atomic.check_unlocked(out, LOCK_HINT)
+    core = make_core(cfg.env.name, **cfg.env.params) if resume else None  # the seeds share the env
+    # every run directory is checked (and, to resume, validated) before the first step of the first
+    found = [RunDir(run_dir).check(run_cfg, resume, overwrite, core=core) for run_dir, run_cfg in runs]
+    models: dict[tuple, Any] = {}  # each scorer is loaded once for all seeds
+    first = build(runs[0][1], models)  # refuses a misfit scorer before anything is written
+    with RunDir(out).lock() if seeds is not None else contextlib.nullcontext():
+        summaries = []
+        for i, ((run_dir, run_cfg), seed, saved) in enumerate(zip(runs, seeds or [None], found)):
+            if saved is not None and saved.summary is not None:
+                print(f"flatplay plan: {run_dir} finished before; left untouched")
+                summaries.append(saved.summary)
+                continue
+            if resume and (saved is None or saved.arrays is None):
+                print(f"flatplay plan: {run_dir} holds no run to resume; starting a new one")
+            setup = first if i == 0 else build(run_cfg, models)
+            label = title if seed is None else f"seed {seed}"
+            summaries.append(play_one(setup, run_dir, resume, progress, label=label, hooks=hooks, overwrite=overwrite))
+            print(f"flatplay plan: {run_dir}: {describe(summaries[-1])}")
+        if seeds is not None:
+            write_aggregate(out, seeds, summaries, title)
+            print(f"flatplay plan: aggregate of {len(seeds)} seeds in {out}")
     return 0
 
 
 def play_one(setup, out: Path, resume: bool, progress: bool, label: str = "",
-             hooks: dict[str, list] | None = None) -> dict[str, Any]:
+             hooks: dict[str, list] | None = None, overwrite: bool = False) -> dict[str, Any]:
     """One episode into ``out`` with a progress bar (reward, top class, evaluations per second)."""
     hooks = hooks or {}
-    bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False) if progress else None
+    with plan_tracking(setup.cfg, out, resume=resume, core=setup.core) as tracked:  # run.wandb, before step 1
+        bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False) if progress else None
 
-    def show(record: dict[str, Any], state: Any) -> None:
-        bar.n = record["step"]
-        post = {"reward": f"{record['reward']:.3f}"}
-        if record.get("top_class") is not None:
-            post["top"] = f"{record['top_class']} {record['top_prob']:.2f}"
-        post["evals/s"] = f"{record['evaluations'] / max(record['seconds'], 1e-9):.0f}"
-        bar.set_postfix(post, refresh=False)
-        bar.refresh()
+        def show(record: dict[str, Any], state: Any) -> None:
+            bar.n = record["step"]
+            post = {"reward": f"{record['reward']:.3f}"}
+            if record.get("top_class") is not None:
+                post["top"] = f"{record['top_class']} {record['top_prob']:.2f}"
+            post["evals/s"] = f"{record['evaluations'] / max(record['seconds'], 1e-9):.0f}"
+            bar.set_postfix(post, refresh=False)
+            bar.refresh()
 
-    play = FreePlay(setup, on_start=hooks.get("on_start", ()),
-                    on_step=([show] if bar is not None else []) + list(hooks.get("on_step", ())),
-                    on_end=hooks.get("on_end", ()))
-    try:
-        return play.run(out, resume=resume)
-    finally:
-        if bar is not None:
-            bar.close()
+        on_step = ([show] if bar is not None else []) + list(hooks.get("on_step", ())) + tracked.on_step
+        play = FreePlay(setup, on_start=hooks.get("on_start", ()), on_step=on_step,
+                        on_end=list(hooks.get("on_end", ())) + tracked.on_end)
+        try:
+            return play.run(out, resume=resume, overwrite=overwrite)
+        finally:
+            if bar is not None:
+                bar.close()
 
 
 def describe(summary: dict[str, Any]) -> str:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, Optional
@@ -34,6 +35,7 @@ from flatplay.rewards.closeness import Closeness
 from flatplay.rewards.regularity import Regularity
 from flatplay.rewards.semantics import SemanticsReward
 from flatplay.scorers import load_scorer
+from plan.tracking import WandbConfig
 
 
 @dataclass
@@ -213,10 +215,41 @@ TERMS: dict[str, TermSpec] = {
     "closeness": TermSpec(ClosenessConfig, build_closeness),
 }
 
-RewardConfig = dataclasses.make_dataclass(
-    "RewardConfig", [(name, spec.config, field(default_factory=spec.config)) for name, spec in TERMS.items()],
-    namespace={"__doc__": "One entry per reward term of :data:`TERMS` (its weight, schedule and settings)."})
-RewardConfig.__module__ = __name__
+
+
+def _reward_config() -> type:
+    """The dataclass of the ``reward:`` section: one field per row of :data:`TERMS`, in order."""
+    cls = dataclasses.make_dataclass(
+        "RewardConfig", [(name, spec.config, field(default_factory=spec.config)) for name, spec in TERMS.items()],
+        namespace={"__doc__": "One entry per reward term of :data:`TERMS` (its weight, schedule and settings)."})
+    cls.__module__ = __name__
+    return cls
+
+
+RewardConfig = _reward_config()
+
+
+def register_term(name: str, config: type, build: Callable[[Any, BuildContext], Any],
+                  params_of: Optional[type] = None, given: tuple[str, ...] = ()) -> None:
+    """Add a reward term defined outside the package: one call, e.g.
+    ``register_term("novelty", NoveltyConfig, build_novelty)``.
+
+    ``config`` is a :class:`TermConfig` dataclass (the term's settings under ``reward.<name>``),
+    ``build(config, BuildContext) -> term`` makes the term (the protocol of
+    :mod:`flatplay.rewards.total`); ``params_of``/``given`` as in :class:`TermSpec`. The row joins
+    :data:`TERMS` and :class:`RewardConfig` is rebuilt from it, so the term is in the YAML, the
+    dotted overrides (``--reward.novelty.weight 0.5``), validation, config.yaml and free play from
+    then on (register before parsing a config). Run directories written before the registration
+    resume unchanged as long as the new term keeps its defaults.
+    """
+    global RewardConfig
+    check(isinstance(name, str) and name.isidentifier(), f"register_term: name must be an identifier, got {name!r}")
+    check(name not in TERMS, f"register_term: reward term {name!r} is already registered")
+    check(isinstance(config, type) and issubclass(config, TermConfig) and dataclasses.is_dataclass(config),
+          f"register_term: config of {name!r} must be a dataclass subclass of plan.config.TermConfig")
+    check(callable(build), f"register_term: build of {name!r} must be callable")
+    TERMS[name] = TermSpec(config, build, params_of, tuple(given))
+    RewardConfig = _reward_config()
 
 
 def check_params(where: str, params: dict[str, Any], cls: type, given: tuple[str, ...] = ()) -> None:
@@ -277,6 +310,8 @@ class RunConfig:
 
     ``cache``: keep the reward of every scored state (by ``core.key``) across env steps.
     ``animation_frames``: at most this many frames in animation.gif (evenly spaced).
+    ``wandb``: the experiment-tracking setting (:class:`plan.tracking.WandbConfig`, default disabled);
+    it changes what is logged, never the run, so ``--resume`` does not compare it.
     """
 
     max_steps: int = 100
@@ -285,12 +320,13 @@ class RunConfig:
     cache: bool = False
     animation_frames: int = 200
     animation_fps: int = 10
+    wandb: WandbConfig = field(default_factory=WandbConfig)  # logging only (plan.tracking)
 
 
 @dataclass
 class PlanConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
+    reward: RewardConfig = field(default_factory=lambda: RewardConfig())  # the table's latest (register_term)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     run: RunConfig = field(default_factory=RunConfig)
 
@@ -306,10 +342,39 @@ def validate(cfg: PlanConfig) -> None:
             check_params(f"reward.{name}.params", term_cfg.params, spec.params_of, spec.given)
         if term_cfg.enabled:
             term_cfg.check(f"reward.{name}")
-    check(cfg.run.max_steps >= 1, f"run.max_steps must be >= 1, got {cfg.run.max_steps}")
-    check(cfg.run.animation_frames >= 1, f"run.animation_frames must be >= 1, got {cfg.run.animation_frames}")
+    run = cfg.run
+    check(run.max_steps >= 1, f"run.max_steps must be >= 1, got {run.max_steps}")
+    check(run.seed >= 0, f"run.seed must be >= 0, got {run.seed}")
+    check(run.animation_frames >= 1, f"run.animation_frames must be >= 1, got {run.animation_frames}")
+    check(run.animation_fps >= 1, f"run.animation_fps must be >= 1 (frames per second), got {run.animation_fps}")
+    check(run.reward_threshold is None or not math.isnan(run.reward_threshold),
+          "run.reward_threshold must be a number or null, got nan")
+    # each planner value on its own first, so that a bad value is blamed, not its neighbour
+    for name, (ok, rule) in PLANNER_RULES.items():
+        value = getattr(cfg.planner, name)
+        check(ok(value), f"planner.{name} must be {rule}, got {value}")
     check(cfg.planner.elites_size <= cfg.planner.n_trajectories,
           f"planner.elites_size must be <= n_trajectories={cfg.planner.n_trajectories}, got {cfg.planner.elites_size}")
+
+
+# planner value -> (test, the rule in words); the ranges of plan.icem.ICEM, checked one by one
+PLANNER_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "horizon": (lambda v: v >= 1, ">= 1"),
+    "n_trajectories": (lambda v: v >= 1, ">= 1"),
+    "n_inner_iterations": (lambda v: v >= 1, ">= 1"),
+    "init_std": (lambda v: v > 0, "> 0"),
+    "elites_size": (lambda v: v >= 1, ">= 1"),
+    "window": (lambda v: v >= 1, ">= 1"),
+    "discount_factor": (lambda v: v > 0, "> 0"),
+    "factor_decrease_num": (lambda v: v >= 1, ">= 1"),
+    "alpha": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "fraction_elites_reused": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "noise_beta": (lambda v: v >= 0, ">= 0"),
+}
+
+# Settings that change what is logged, not what is played: --resume does not compare them (a run
+# may be continued with another experiment-tracking setting).
+LOGGING_KEYS: tuple[str, ...] = ("run.wandb",)
 
 
 def to_dict(cfg: PlanConfig) -> dict[str, Any]:

@@ -30,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="runs/demo", help="run directory (default runs/demo)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=None, help="env steps (default: demo.yaml's run.max_steps)")
+    parser.add_argument("--wandb", choices=("online", "offline", "disabled"), default=None,
+                        help="log to wandb (shorthand for --run.wandb.mode; default disabled)")
     try:
         args, overrides = parser.parse_known_args(list(argv or []))
     except SystemExit as e:
@@ -47,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.steps < 1:
             raise ConfigError(f"--steps must be >= 1, got {args.steps}")
         extra += ["--run.max_steps", str(args.steps)]
+    if args.wandb is not None:
+        extra += ["--wandb", args.wandb]
     cfg, _ = parse(extra + overrides)
     out = Path(args.out)
     RunDir(out).clear()  # the demo always starts afresh

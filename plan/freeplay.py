@@ -209,27 +209,35 @@ class FreePlay:
                 "planning_seconds": float(sum(r.get("seconds", 0.0) for r in self.records)),
                 "final_state": np.asarray(self.state).tolist()}
 
-    def run(self, out: str | Path, resume: bool = False,
-            initial_state: np.ndarray | None = None) -> dict[str, Any]:
+    def run(self, out: str | Path, resume: bool = False, initial_state: np.ndarray | None = None, *,
+            overwrite: bool = False) -> dict[str, Any]:
         """Play the episode into run directory ``out`` (continuing it with ``resume``), write its
         outputs and return the summary. A fresh run starts from ``initial_state`` or, by default,
-        from ``core.reset`` with the seed ``[run.seed, 0]``."""
+        from ``core.reset`` with the seed ``[run.seed, 0]``; ``overwrite`` starts afresh over an
+        earlier run (what ``flatplay demo`` does).
+
+        The run directory is locked for the whole episode (a second process is refused) and, when
+        resumed, validated before the first step (:func:`plan.rundir.validate`); a run that already
+        finished is left untouched (its summary is returned, no hook is called)."""
         cfg = self.setup.cfg
         rundir = RunDir(out)
-        saved = rundir.prepare(cfg, resume)
+        with rundir.lock():
+            saved = rundir.prepare(cfg, resume, overwrite=overwrite, core=self.core)
+            if saved is not None and saved.summary is not None:
+                return saved.summary
+            return self._play(rundir, saved, initial_state)
+
+    def _play(self, rundir: RunDir, saved: Any, initial_state: np.ndarray | None) -> dict[str, Any]:
+        cfg = self.setup.cfg
         t0 = time.perf_counter()
-        if saved is not None:
-            step = int(saved["step"])
-            records = rundir.steps_upto(step)
-            if self.reward.cache_enabled:
-                saved.update(rundir.saved_cache(step) or {})
-            self.load_state_dict(saved, records)
-            t0 -= float(sum(r.get("seconds", 0.0) for r in records))
+        if saved is not None and saved.arrays is not None:
+            self.load_state_dict({**saved.arrays, **(saved.cache or {})}, saved.records)
+            t0 -= float(sum(r.get("seconds", 0.0) for r in saved.records))
         else:
             if initial_state is None:
                 initial_state = self.core.reset(np.random.default_rng([cfg.run.seed, 0]), 1)[0]
             self.start(initial_state)
-            rundir.steps_upto(0)
+            rundir.write_steps([])
             self._save(rundir)
         for hook in self.on_start:
             hook(rundir.path)
@@ -258,7 +266,9 @@ Hook = Callable[..., None]
 
 
 def run(setup: Setup, out: str | Path, resume: bool = False, initial_state: np.ndarray | None = None, *,
-        on_start: Iterable[Hook] = (), on_step: Iterable[Hook] = (), on_end: Iterable[Hook] = ()) -> dict[str, Any]:
+        on_start: Iterable[Hook] = (), on_step: Iterable[Hook] = (), on_end: Iterable[Hook] = (),
+        overwrite: bool = False) -> dict[str, Any]:
     """Play one episode of ``setup`` into run directory ``out`` (see :meth:`FreePlay.run`; hooks as
     there)."""
-    return FreePlay(setup, on_start=on_start, on_step=on_step, on_end=on_end).run(out, resume, initial_state)
+    return FreePlay(setup, on_start=on_start, on_step=on_step, on_end=on_end).run(
+        out, resume, initial_state, overwrite=overwrite)

@@ -31,6 +31,8 @@ import csv
 import json
 import math
 import os
+import re
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
@@ -199,6 +201,7 @@ class PlanTracker:
         self.last_step = 0
 
     def on_step(self, record: dict[str, Any], state: np.ndarray | None = None) -> None:
+        """Log one step record (``FreePlay``'s ``on_step(record, state)`` hook)."""
         import wandb
 
         step = int(record.get("step", self.last_step + 1))
@@ -213,6 +216,7 @@ class PlanTracker:
         self.last_step = max(self.last_step, step)
 
     def on_end(self, run_dir: str | Path, summary: dict[str, Any] | None = None) -> None:
+        """Log the finished run directory's outputs (``FreePlay``'s ``on_end(run_dir)`` hook)."""
         import wandb
 
         run_dir = Path(run_dir)
@@ -244,11 +248,14 @@ def _caption(summary: dict[str, Any] | None) -> str | None:
 def start_plan(wcfg: Any, cfg_dict: dict[str, Any], run_dir: str | Path, *, resume: bool = False,
                core: Any = None, group: str | None = None) -> PlanTracker | None:
     """The tracker of one free-play run (None when ``run.wandb`` is disabled), started before its
-    first step. ``cfg_dict``: the resolved config (what config.yaml holds)."""
+    first step. ``cfg_dict``: the resolved config (what config.yaml holds). The seeds of one
+    ``--seeds`` folder (``DIR/seed_<k>``) are grouped by ``DIR``'s name unless a group is set."""
     wcfg = as_config(wcfg)
     if not wcfg.enabled:
         return None
     run_dir = Path(run_dir)
+    if group is None and re.fullmatch(r"seed_\d+", run_dir.name):
+        group = run_dir.parent.resolve().name
     config = {k: v for k, v in cfg_dict.items()}
     if isinstance(config.get("run"), dict):
         config["run"] = {k: v for k, v in config["run"].items() if k != "wandb"}
@@ -258,19 +265,49 @@ def start_plan(wcfg: Any, cfg_dict: dict[str, Any], run_dir: str | Path, *, resu
     return PlanTracker(run, core=core, max_steps=max_steps, milestones=wcfg.milestones)
 
 
-# --- compare ----------------------------------------------------------------------------------------
-def log_compare(wcfg: Any, out_dir: str | Path, config: dict[str, Any] | None = None) -> str | None:
-    """Log a finished ``flatplay compare`` output: metrics.csv as the ``metrics`` ``wandb.Table``
-    (one row per model), every plot (``*.png``) as an image and each model's scalar metrics in the
-    summary (``<model>/<metric>``). Returns the wandb run's id, or None when disabled."""
-    wcfg = as_config(wcfg)
-    if not wcfg.enabled:
-        return None
-    out_dir = Path(out_dir)
-    run = start_run(wcfg, config=config or {}, name=out_dir.name, job_type="compare")
-    import wandb
+class PlanHooks:
+    """What :func:`plan_tracking` yields: hook lists for :class:`plan.freeplay.FreePlay` (empty when
+    tracking is disabled) and the tracker itself (or None)."""
 
+    def __init__(self, tracker: PlanTracker | None):
+        self.tracker = tracker
+        self.on_step = [tracker.on_step] if tracker else []
+        self.on_end = [tracker.on_end] if tracker else []
+
+
+@contextmanager
+def plan_tracking(cfg: Any, run_dir: str | Path, *, resume: bool = False, core: Any = None):
+    """``with plan_tracking(setup.cfg, out, resume=..., core=setup.core) as t:`` around one episode:
+    starts the wandb run of ``cfg.run.wandb`` (one-line FlatplayError before the first step when
+    wandb refuses), yields :class:`PlanHooks` (``t.on_step``, ``t.on_end``) and finishes the wandb
+    run (marked failed when the episode raised). ``cfg``: a :class:`plan.config.PlanConfig`."""
+    tracker = start_plan(getattr(cfg.run, "wandb", None), asdict(cfg), run_dir, resume=resume, core=core)
+    hooks = PlanHooks(tracker)
+    if tracker is None:
+        yield hooks
+        return
     try:
+        yield hooks
+    except BaseException:
+        tracker.close(failed=True)
+        raise
+    tracker.close()
+
+
+# --- compare ----------------------------------------------------------------------------------------
+class CompareTracker:
+    """The wandb run of one ``flatplay compare``: started before the measurements (so a wandb refusal
+    comes first), ``log_outputs(out_dir)`` once the report is written, ``close()``."""
+
+    def __init__(self, run):
+        self.run = run
+
+    def log_outputs(self, out_dir: str | Path) -> None:
+        """metrics.csv as the ``metrics`` ``wandb.Table`` (one row per model), every plot (``*.png``)
+        as ``plots/<name>``, and each model's numbers in the summary as ``<model>/<metric>``."""
+        import wandb
+
+        out_dir = Path(out_dir)
         rows = _read_csv(out_dir / "metrics.csv")
         data: dict[str, Any] = {}
         if rows:
@@ -279,14 +316,38 @@ def log_compare(wcfg: Any, out_dir: str | Path, config: dict[str, Any] | None = 
         for png in sorted(out_dir.glob("*.png")):
             data[f"plots/{png.stem}"] = wandb.Image(str(png))
         if data:
-            run.log(data)
+            self.run.log(data)
         for r in rows:
             label = r.get("model")
-            run.summary.update({f"{label}/{k}": v for k, v in r.items()
-                                if k != "model" and isinstance(v, (int, float)) and not isinstance(v, bool)})
-        return run.id
-    finally:
-        run.finish()
+            self.run.summary.update({f"{label}/{k}": v for k, v in r.items()
+                                     if k != "model" and isinstance(v, (int, float)) and not isinstance(v, bool)})
+
+    def close(self, failed: bool = False) -> None:
+        self.run.finish(exit_code=1 if failed else 0)
+
+
+def start_compare(wcfg: Any, out_dir: str | Path, config: dict[str, Any] | None = None) -> CompareTracker | None:
+    """The wandb run of a comparison into ``out_dir`` (None when disabled); ``config``: the compare
+    config as run (models, samples, seed, ...)."""
+    wcfg = as_config(wcfg)
+    if not wcfg.enabled:
+        return None
+    return CompareTracker(start_run(wcfg, config=config or {}, name=Path(out_dir).name, job_type="compare"))
+
+
+def log_compare(wcfg: Any, out_dir: str | Path, config: dict[str, Any] | None = None) -> str | None:
+    """Log a finished compare output in one go (:func:`start_compare` + ``log_outputs``); returns
+    the wandb run's id, or None when disabled."""
+    tracker = start_compare(wcfg, out_dir, config)
+    if tracker is None:
+        return None
+    try:
+        tracker.log_outputs(out_dir)
+    except BaseException:
+        tracker.close(failed=True)
+        raise
+    tracker.close()
+    return tracker.run.id
 
 
 def _typed_rows(rows: list[dict[str, Any]], columns: list[str]) -> list[list[Any]]:

@@ -273,4 +273,128 @@ def test_sweep_run_settings_by_hand():
     assert T.as_config(section) == T.WandbConfig(**section)  # a valid run.wandb section
     assert T.sweep_run_overrides(None, sweep="s", setting_id="a", setting={}, seed=0) == []
     args = T.sweep_run_overrides("offline", sweep="s", setting_id="a", setting={"k": 1}, seed=0)
-    assert args[0] == "--run.wandb" and json.loads(args[1])["config"] == {"sweep": "s", "setting": "a", "seed": 0, "k": 1}
+    assert args[0] == "--run.wandb"
+    assert json.loads(args[1])["config"] == {"sweep": "s", "setting": "a", "seed": 0, "k": 1}
+
+
+# --- wired into flatplay plan ------------------------------------------------------------------------
+TINY_PLANNER = {"horizon": 3, "n_trajectories": 12, "elites_size": 3, "n_inner_iterations": 2}
+
+
+def _plan_config(tmp_path, tiny_flatnet_export, max_steps=4, **wandb):
+    import yaml
+
+    cfg = {"env": {"name": "shapegrid", "params": {}},
+           "reward": {"semantics": {"weight": 1.0, "scorer": str(tiny_flatnet_export)},
+                      "regularity": {"weight": 0.5, "params": {"precision": 1}}},
+           "planner": dict(TINY_PLANNER), "run": {"max_steps": max_steps, "seed": 0}}
+    if wandb:
+        cfg["run"]["wandb"] = wandb
+    path = tmp_path / "cfg.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_plan_logs_every_step_and_resume_continues_the_run(tmp_path, wandb_env, tiny_flatnet_export, capsys):
+    from flatplay.cli import main
+    from plan.rundir import read_steps
+
+    path = _plan_config(tmp_path, tiny_flatnet_export, project="fp-plan", tags=["ci"], milestones=2)
+    out = tmp_path / "run"
+    assert main(["plan", "--config", str(path), "--out", str(out), "--wandb", "offline", "--run.max_steps", "2"]) == 0
+    assert main(["plan", "--config", str(path), "--out", str(out), "--wandb", "offline", "--resume",
+                 "--run.max_steps", "2"]) == 0  # already finished: nothing new, same wandb run
+    first_id = json.loads((out / T.ID_FILE).read_text())["id"]
+    runs = [read_offline_run(f) for f in offline_runs(wandb_env)]
+    assert {r["id"] for r in runs} == {first_id}
+    got = runs[0]
+    assert got["project"] == "fp-plan" and got["tags"] == ["ci"] and got["job_type"] == "plan"
+    saved = yaml_config(out)
+    assert got["config"]["env"] == saved["env"] and got["config"]["planner"] == saved["planner"]
+    assert got["config"]["reward"]["semantics"]["weight"] == 1.0 and "wandb" not in got["config"]["run"]
+    records = read_steps(out / "steps.jsonl")
+    rows = {row["_step"]: row for row in got["history"]}
+    for r in records:
+        row = rows[r["step"]]
+        assert row["reward"] == pytest.approx(r["reward"]) and row["top_class"] == r["top_class"]
+        assert row["terms/regularity"] == pytest.approx(r["terms"]["regularity"])
+        assert row["entropy"] == pytest.approx(r["entropy"]) and row["top_prob"] == pytest.approx(r["top_prob"])
+        assert row["evals_per_s"] == pytest.approx(r["evaluations"] / r["seconds"])
+    assert rows[1]["milestone/_type"] == "image-file" and rows[2]["final/_type"] == "image-file"
+    summary = json.loads((out / "summary.json").read_text())
+    assert got["summary"]["reward"] == pytest.approx(summary["reward"])
+
+
+def yaml_config(run_dir):
+    import yaml
+
+    return yaml.safe_load((run_dir / "config.yaml").read_text())
+
+
+def test_interrupted_plan_resumes_into_the_same_wandb_run(tmp_path, wandb_env, tiny_flatnet_export):
+    from plan.cli import main
+    from plan.freeplay import FreePlay
+
+    path = _plan_config(tmp_path, tiny_flatnet_export, max_steps=4)
+    out = tmp_path / "run"
+    original = FreePlay.step
+    calls = {"n": 0}
+
+    def crash_on_third(self):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self)
+    FreePlay.step = crash_on_third
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            main(["--config", str(path), "--out", str(out), "--wandb", "offline"])
+    finally:
+        FreePlay.step = original
+    assert main(["--config", str(path), "--out", str(out), "--wandb", "offline", "--resume"]) == 0
+    first, second = (read_offline_run(f) for f in offline_runs(wandb_env))
+    assert first["id"] == second["id"] == json.loads((out / T.ID_FILE).read_text())["id"]
+    assert [row["_step"] for row in first["history"]] == [1, 2]
+    assert [row["_step"] for row in second["history"] if "reward" in row] == [3, 4]
+
+
+def test_plan_refuses_a_bad_wandb_setting_before_the_run(tmp_path, wandb_env, tiny_flatnet_export, capsys):
+    from flatplay.cli import main
+
+    path = _plan_config(tmp_path, tiny_flatnet_export, mode="offline", project="bad/name")
+    capsys.readouterr()
+    assert main(["plan", "--config", str(path), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Invalid project name" in err and "Traceback" not in err
+    assert not (tmp_path / "run" / "config.yaml").exists()  # refused before the run started
+    assert main(["plan", "--config", str(path), "--out", str(tmp_path / "run"), "--wandb", "sometimes"]) == 2
+    assert "--wandb" in capsys.readouterr().err
+
+
+def test_disabled_by_default_and_resume_ignores_the_logger_setting(tmp_path, wandb_env, tiny_flatnet_export):
+    from plan.cli import main
+
+    path = _plan_config(tmp_path, tiny_flatnet_export, max_steps=2)
+    out = tmp_path / "run"
+    assert main(["--config", str(path), "--out", str(out)]) == 0
+    assert not (out / T.ID_FILE).exists() and not (wandb_env / "wandb").exists()
+    assert yaml_config(out)["run"]["wandb"]["mode"] == "disabled"
+    # turning logging on for a resumed run is allowed (it changes what is logged, not the run)
+    assert main(["--config", str(path), "--out", str(out), "--resume", "--wandb", "offline"]) == 0
+
+
+def test_sweep_overrides_reach_the_plan_run(tmp_path, wandb_env, tiny_flatnet_export):
+    from plan.cli import main
+
+    path = _plan_config(tmp_path, tiny_flatnet_export, max_steps=1)
+    args = T.sweep_run_overrides({"mode": "offline", "project": "sw"}, sweep="rair", setting_id="w-1.0",
+                                 setting={"reward.regularity.weight": 1.0}, seed=2)
+    out = tmp_path / "sweep" / "w-1.0" / "seed_2"
+    assert main(["--config", str(path), "--out", str(out), "--run.seed", "2",
+                 "--reward.regularity.weight", "1.0", *args]) == 0
+    (folder,) = offline_runs(wandb_env)
+    got = read_offline_run(folder)
+    assert got["group"] == "rair" and got["name"] == "w-1.0/seed_2" and got["job_type"] == "sweep"
+    assert got["config"]["setting"] == "w-1.0" and got["config"]["seed"] == 2
+    assert got["config"]["reward.regularity.weight"] == 1.0 and got["config"]["sweep"] == "rair"
+    assert got["config"]["reward"]["regularity"]["weight"] == 1.0  # the resolved config as well

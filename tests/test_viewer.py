@@ -66,6 +66,10 @@ def make_runs(root: Path, tmp: Path) -> dict:
                  "--run.seed", str(seed), "--run.max_steps", "4", "--reward.regularity.weight", str(weight))
             rows.append(f"{setting},{seed},{weight}")
     (root / "sweep" / "sweep.csv").write_text("\n".join(rows) + "\n")
+    # the judge's verdict that flatplay.judges adds to summary.json (issue 12), here by hand
+    summary = json.loads((root / "single" / "summary.json").read_text())
+    summary["judge"] = {"category": "7", "score": 0.81, "recognized": True, "agreed": False}
+    (root / "single" / "summary.json").write_text(json.dumps(summary))
     assert flatplay_main(["compare", str(scorer), str(other), "--samples.n_random", "16", "--samples.n_true", "8",
                           "--samples.n_rollouts", "2", "--samples.rollout_steps", "5", "--bootstrap.n", "50",
                           "--progress", "false", "--out", str(root / "compare")]) == 0
@@ -106,6 +110,8 @@ def test_site_holds_every_run_and_only_relative_paths(runs, site, tmp_path):
     assert by["results/sweep/rair-1.0/seed_1"]["seed"] == 1
     assert by["results/sweep/rair-1.0/seed_1"]["config.reward.regularity.weight"] == 1.0
     assert by["results/seeds/seed_2"]["group"] == "results/seeds"
+    assert by["results/single"]["judge.score"] == 0.81 and by["results/single"]["judge.recognized"] is True
+    assert "7 (0.81), recognized, not agreed" in index
     for label, summary in summaries(runs["root"]).items():
         assert by[label]["reward"] == summary["reward"] and by[label]["steps"] == summary["steps"]
     keys = [f["key"] for f in data["fields"]]
@@ -286,6 +292,7 @@ def test_grid_sorts_and_filters_in_chromium(browser, runs, site, tmp_path):
         assert len(card.find_elements(By.TAG_NAME, "img")) == 2
         text = card.text
         assert f"{all_runs[label]['reward']:.4g}" in text and all_runs[label]["top_class"] in text
+        assert ("judge\n7 (0.81), recognized, not agreed" in text) == ("judge" in all_runs[label])
     # sort by reward, then descending
     Select(browser.find_element(By.ID, "sort-key")).select_by_value("reward")
     by_reward = sorted(all_runs, key=lambda k: all_runs[k]["reward"])
@@ -401,7 +408,8 @@ def test_keyboard_reaches_a_run_and_the_compare_page_in_chromium(browser, runs, 
     header.send_keys(Keys.ENTER)
     header.send_keys(Keys.ENTER)  # second press: descending
     rows = browser.find_elements(By.CSS_SELECTOR, "table.data tbody tr")
-    assert [r.find_element(By.TAG_NAME, "th").text for r in rows] == sorted((e["model"] for e in expected), reverse=True)
+    names = [r.find_element(By.TAG_NAME, "th").text for r in rows]
+    assert names == sorted((e["model"] for e in expected), reverse=True)
     assert len(browser.find_elements(By.CSS_SELECTOR, "img.plot")) >= 3
     browser.save_screenshot(str(tmp_path / "compare.png"))
     assert console_errors(browser) == []
@@ -412,6 +420,8 @@ def bench(n_runs: int, keep: Path | None = None, steps: int = 30) -> None:
     """Make ``n_runs`` real runs (one ``--seeds`` folder), write the site and time loading its grid
     page in headless Chromium (navigation start to the load event, and to the grid script's ready)."""
     import time
+
+    from selenium.webdriver.support.ui import WebDriverWait
 
     sys.path.insert(0, str(Path(__file__).parent))
     from plan.viewer.site import build_site
@@ -436,16 +446,25 @@ def bench(n_runs: int, keep: Path | None = None, steps: int = 30) -> None:
         print(e)
         return
     try:
+        script = ("const n = performance.getEntriesByType('navigation')[0];"
+                  "return [n.domContentLoadedEventEnd, n.loadEventEnd, +(document.body.dataset.readyMs || 0)];")
         times = []
         for _ in range(5):
             open_page(driver, work / "site" / "index.html")
-            t = driver.execute_script(
-                "const n = performance.getEntriesByType('navigation')[0];"
-                "return [n.domContentLoadedEventEnd, n.loadEventEnd, performance.now()];")
-            times.append(t)
+            WebDriverWait(driver, 30).until(lambda d: d.execute_script(
+                "const n = performance.getEntriesByType('navigation')[0]; return n.loadEventEnd > 0"))
+            times.append(driver.execute_script(script))
         for dom, load, ready in times:
-            print(f"DOMContentLoaded {dom:.0f} ms, load event {load:.0f} ms, ready {ready:.0f} ms")
+            print(f"grid: DOMContentLoaded {dom:.0f} ms, load event {load:.0f} ms, sorted and filtered at {ready:.0f} ms")
         print(f"{result['runs']} runs: median load event {np.median([t[1] for t in times]):.0f} ms")
+        run_page = sorted((work / "site" / "runs").iterdir())[0] / "index.html"
+        loads = []
+        for _ in range(5):
+            open_page(driver, run_page)
+            WebDriverWait(driver, 30).until(lambda d: d.execute_script(
+                "const n = performance.getEntriesByType('navigation')[0]; return n.loadEventEnd > 0"))
+            loads.append(driver.execute_script(script)[1])
+        print(f"run page ({steps} steps): median load event {np.median(loads):.0f} ms")
     finally:
         driver.quit()
 

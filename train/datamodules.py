@@ -34,9 +34,10 @@ from flatplay.data.scrambled import scrambled_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
-from flatplay.figures import augment_figure, figure_names, figure_state
+from flatplay.figures import (augment_figure, displace_pieces, figure_names, figure_state, jitter_pieces,
+                              mirror_figure, piece_area_fractions, place_figure)
 from flatplay.images import read_image
-from flatplay.scorers.preprocess import to_flatnet_tensor
+from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
 
 FLATNET_NORMALIZATION = {"mean": [0.5], "std": [0.5]}
 
@@ -57,6 +58,16 @@ def _batch(x: torch.Tensor, targets: np.ndarray | None) -> list[torch.Tensor]:
 
 def _cat(parts: list[list[torch.Tensor]]) -> list[torch.Tensor]:
     return [torch.cat([p[i] for p in parts]) for i in range(3)]
+
+
+def _soft(part: list[torch.Tensor], width: int) -> list[torch.Tensor]:
+    """An index-target part with its targets as probability rows ``[n, width]``: one-hot for a class
+    index, uniform for -1 (a random image)."""
+    x, target, labelled = part
+    soft = torch.full((len(x), width), 1.0 / width)
+    known = target >= 0
+    soft[known] = torch.nn.functional.one_hot(target[known], width).float()
+    return [x, soft, labelled]
 
 
 class DigitsGridDataModule(L.LightningDataModule):
@@ -150,14 +161,6 @@ class DigitsGridDataModule(L.LightningDataModule):
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, cells, values)])
         return [x, torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
 
-    def _soft(self, part: list[torch.Tensor]) -> list[torch.Tensor]:
-        """An index-target part with its targets as probability rows (one-hot, uniform for -1)."""
-        x, target, labelled = part
-        c = self.num_classes
-        soft = torch.full((len(x), c), 1.0 / c)
-        soft[labelled] = torch.nn.functional.one_hot(target[labelled], c).float()
-        return [x, soft, labelled]
-
     def setup(self, stage: str | None = None) -> None:
         if self._tensors:
             return
@@ -171,7 +174,7 @@ class DigitsGridDataModule(L.LightningDataModule):
             train_lab, val_lab = self._labelled("train", tr), self._labelled("train", va)
         parts = [train_lab] + ([self._random(h.random_size, h.seed + 1)] if h.random_size else [])
         if h.scrambled_size:
-            parts = [self._soft(p) for p in parts] + [self._scrambled("train", tr, h.scrambled_size, h.seed + 3)]
+            parts = [_soft(p, self.num_classes) for p in parts] + [self._scrambled("train", tr, h.scrambled_size, h.seed + 3)]
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
 
     def train_dataloader(self):
@@ -199,17 +202,53 @@ class ClipRendersDataModule(L.LightningDataModule):
         random_size: random renders with uniform targets in training.
         image_size: side the renders are resized to (the CLIP model's input size).
         figure_augmentations: augmented copies per Tangram figure; ``max_shift`` (canvas units)
-            and ``max_rotation`` (units of pi) bound the whole-figure translation and rotation.
+            and ``max_rotation`` (units of pi) bound the whole-figure translation and rotation
+            (:func:`flatplay.figures.augment_figure`); ``max_shift=None`` places each copy anywhere in
+            the canvas instead (:func:`flatplay.figures.place_figure`, uniform over the positions
+            that keep it inside).
+        mirror: also mirror half of the augmented figures (:func:`flatplay.figures.mirror_figure`).
+        max_scale: zoom each augmented render by a factor from ``[1 - max_scale, 1 + max_scale]``
+            about the figure's centre (in pixels: the pieces have one size in the env itself).
+        piece_jitter, piece_jitter_rotation: move every piece of an augmented figure on its own by
+            up to this much (canvas units, units of pi; :func:`flatplay.figures.jitter_pieces`).
+        partial_size: figures with pieces missing or displaced, made from the training split
+            (``labelled="figures"``): ``k`` of 1..``partial_max_pieces`` pieces are removed (not
+            drawn) or moved to random free places (:func:`flatplay.figures.displace_pieces`), one or
+            the other with probability 1/2; the target is ``w * onehot + (1 - w) * uniform`` with
+            ``w = (1 - a) ** partial_power`` and ``a`` the share of the figure's area the ``k`` pieces
+            cover. Trained like the random renders (cross-entropy to the target, no entropy term).
+        background_size: renders of an (almost) empty canvas (0 to ``background_pieces`` pieces at
+            random places), labelled with one extra background class, index ``len(categories)``:
+            the model pairs it with its ``baseline_prompt`` (the text baseline ``l_b`` of (2.22),
+            e.g. "A white canvas"). They are training data only (not in the held-out sets).
         creations_size: how many true creations ``labelled="creations"`` draws.
+
+    With ``partial_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
+    labelled images, uniform for random renders, the mix for partial figures), otherwise class
+    indices (-1 for random renders); ``K = len(categories) + 1`` with a background class.
     """
 
     def __init__(self, labelled: str = "digits", categories: list[str] | None = None, env: str = "shapegrid",
                  env_params: dict[str, Any] | None = None, random_size: int = 1000, val_fraction: float = 0.2,
                  val_random: int = 200, image_size: int = 224, glyphs_per_class: int = 20,
-                 figure_augmentations: int = 16, max_shift: float = 0.05, max_rotation: float = 0.1,
-                 batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200):
+                 figure_augmentations: int = 16, max_shift: float | None = 0.05, max_rotation: float = 0.1,
+                 batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200,
+                 mirror: bool = False, max_scale: float = 0.0, piece_jitter: float = 0.0,
+                 piece_jitter_rotation: float = 0.0, partial_size: int = 0, partial_max_pieces: int = 3,
+                 partial_power: float = 2.0, background_size: int = 0, background_pieces: int = 2):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
+        check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
+        check(0 <= max_scale < 1, f"max_scale must lie in [0, 1), got {max_scale}")
+        check(piece_jitter >= 0 and piece_jitter_rotation >= 0,
+              f"piece_jitter and piece_jitter_rotation must be >= 0, got {piece_jitter}, {piece_jitter_rotation}")
+        check(partial_size >= 0, f"partial_size must be >= 0, got {partial_size}")
+        check(1 <= partial_max_pieces <= 6, f"partial_max_pieces must lie in 1..6, got {partial_max_pieces}")
+        check(partial_power > 0, f"partial_power must be > 0, got {partial_power}")
+        check(background_size >= 0, f"background_size must be >= 0, got {background_size}")
+        check(0 <= background_pieces <= 7, f"background_pieces must lie in 0..7, got {background_pieces}")
+        for name, value in (("partial_size", partial_size), ("background_size", background_size)):
+            check(value == 0 or labelled == "figures", f"{name} needs labelled='figures' (Tangram figures)")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
         check(creations_size >= 1, f"creations_size must be >= 1, got {creations_size}")
         grid = labelled in ("digits", "glyphs") or labelled.startswith("mnist:")
@@ -240,17 +279,26 @@ class ClipRendersDataModule(L.LightningDataModule):
     def num_classes(self) -> int:
         return len(self.categories)
 
+    @property
+    def background(self) -> bool:
+        """Whether the training data has the extra background class (index ``num_classes``)."""
+        return self.hparams.background_size > 0
+
     def metadata(self) -> dict[str, Any]:
         render = None if self.hparams.labelled.startswith("folder:") else {
             "env": self.hparams.env, "params": self.core.params_dict()}
         return {"categories": list(self.categories), "render": render}
 
     def _resize(self, images: np.ndarray) -> np.ndarray:
+        """Renders at the model's input size, resized exactly as the scorer resizes them at inference
+        (:func:`flatplay.scorers.preprocess.to_clip_tensor` with an identity normalisation)."""
         s = self.hparams.image_size
         if images.shape[1:3] == (s, s):
             return images
-        return np.stack([cv2.resize(im, (s, s), interpolation=cv2.INTER_AREA) for im in images]) if len(images) \
-            else np.zeros((0, s, s, 3), np.uint8)
+        if not len(images):
+            return np.zeros((0, s, s, 3), np.uint8)
+        pixels = to_clip_tensor(images, s, (0.0, 0.0, 0.0), (1.0 / 255.0,) * 3, "cpu")  # uint8 values as float
+        return pixels.permute(0, 2, 3, 1).round().to(torch.uint8).numpy()
 
     def _labelled_images(self) -> tuple[np.ndarray, np.ndarray]:
         h = self.hparams
@@ -273,17 +321,123 @@ class ClipRendersDataModule(L.LightningDataModule):
         return images, np.array([remap[int(l)] for l in ds.labels[keep]], dtype=np.int64)
 
     def _figure_images(self) -> tuple[np.ndarray, np.ndarray]:
+        states, labels, zoom = self._figure_states()
+        return self._render_figures(states, zoom), labels
+
+    def _figure_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The library figures and their augmented copies: ``(states [N, D], labels [N], zoom [N])``."""
         h = self.hparams
         rng = np.random.default_rng(h.seed)
-        states, labels = [], []
+        states, labels, zoom = [], [], []
         for label, name in enumerate(self.categories):
             base = np.asarray(figure_state(name, self.core), dtype=np.float64)
             states.append(base)
             labels.append(label)
+            zoom.append(1.0)
             for _ in range(h.figure_augmentations):
-                states.append(augment_figure(base, rng, h.max_shift, h.max_rotation))
+                if h.max_shift is None:
+                    state = place_figure(base, rng, h.max_rotation, mirror=h.mirror, margin=0.25 * h.max_scale)
+                else:
+                    state = mirror_figure(base) if h.mirror and rng.random() < 0.5 else base
+                    state = augment_figure(state, rng, h.max_shift, h.max_rotation)
+                if h.piece_jitter or h.piece_jitter_rotation:
+                    state = jitter_pieces(state, rng, h.piece_jitter, h.piece_jitter_rotation)
+                states.append(state)
                 labels.append(label)
-        return self._resize(self.core.render(np.stack(states))), np.array(labels, dtype=np.int64)
+                zoom.append(rng.uniform(1.0 - h.max_scale, 1.0 + h.max_scale) if h.max_scale else 1.0)
+        return np.stack(states), np.array(labels, dtype=np.int64), np.array(zoom)
+
+    def _render_figures(self, states: np.ndarray, zoom: np.ndarray, cores: dict | None = None,
+                        keep: list | None = None) -> np.ndarray:
+        """Renders of ``states`` zoomed by ``zoom`` about each figure's centre, at the input size;
+        ``keep[i]`` (a tuple of piece indices, or None for all) draws only those pieces."""
+        out = []
+        for start in range(0, len(states), 512):
+            chunk = slice(start, start + 512)
+            images = self._draw(states[chunk], None if keep is None else keep[chunk], cores)
+            out.append(self._resize(self._zoom(images, states[chunk], zoom[chunk])))
+        return np.concatenate(out) if out else self._resize(np.zeros((0, *self.core.image_shape), np.uint8))
+
+    def _draw(self, states: np.ndarray, keep: list | None, cores: dict | None) -> np.ndarray:
+        """Renders ``[n, h, w, 3]``; pieces outside ``keep[i]`` are not drawn (a core with only those
+        pieces in play; an empty tuple is the empty canvas)."""
+        if keep is None:
+            return self.core.render(states)
+        images = np.empty((len(states), *self.core.image_shape), np.uint8)
+        for i, (state, pieces) in enumerate(zip(states, keep)):
+            images[i] = self._piece_core(pieces, cores).render(state) if pieces else self._blank()
+        return images
+
+    def _piece_core(self, pieces: tuple, cores: dict | None):
+        if cores is None or pieces not in cores:
+            core = make_core(self.hparams.env, **{**(self.hparams.env_params or {}), "pieces": list(pieces)})
+            if cores is None:
+                return core
+            cores[pieces] = core
+        return cores[pieces]
+
+    def _blank(self) -> np.ndarray:
+        """The empty canvas (white, or black with ``invert``)."""
+        return np.full(self.core.image_shape, 0 if self.core.params_dict().get("invert") else 255, np.uint8)
+
+    def _zoom(self, images: np.ndarray, states: np.ndarray, zoom: np.ndarray) -> np.ndarray:
+        if not len(images) or np.all(zoom == 1.0):
+            return images
+        px = self.core.pixel_vertices(states).reshape(len(states), -1, 2)
+        centre = (px.min(axis=1) + px.max(axis=1)) / 2.0
+        out = images.copy()
+        fill = tuple(int(v) for v in self._blank()[0, 0])
+        for i in np.flatnonzero(zoom != 1.0):
+            s, (cx, cy) = zoom[i], centre[i]
+            m = np.array([[s, 0.0, (1.0 - s) * cx], [0.0, s, (1.0 - s) * cy]])
+            out[i] = cv2.warpAffine(images[i], m, images.shape[2:0:-1], flags=cv2.INTER_NEAREST,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
+        return out
+
+    def _partial(self, states: np.ndarray, labels: np.ndarray, zoom: np.ndarray, n: int, seed: int,
+                 width: int) -> list[torch.Tensor]:
+        """``[x, soft target [n, width], labelled False]``: figures of ``states`` with pieces missing
+        or displaced (see the class docstring)."""
+        h = self.hparams
+        rng = np.random.default_rng(seed)
+        area = piece_area_fractions()
+        pick = rng.integers(0, len(states), n)
+        out, keep, targets = states[pick].copy(), [], np.full((n, width), 0.0, np.float32)
+        cores: dict = {}
+        for i, j in enumerate(pick):
+            k = int(rng.integers(1, h.partial_max_pieces + 1))
+            pieces = rng.choice(7, size=k, replace=False)
+            if rng.random() < 0.5:
+                keep.append(tuple(int(p) for p in np.setdiff1d(np.arange(7), pieces)))
+            else:
+                out[i] = displace_pieces(out[i], rng, pieces)
+                keep.append(None)
+            w = (1.0 - float(area[pieces].sum())) ** h.partial_power
+            targets[i] = (1.0 - w) / width
+            targets[i, labels[j]] += w
+        whole = [p is None for p in keep]
+        images = np.empty((n, h.image_size, h.image_size, 3), np.uint8)
+        if any(whole):
+            images[whole] = self._render_figures(out[whole], zoom[pick][whole])
+        parts = [i for i, p in enumerate(keep) if p is not None]
+        if parts:
+            images[parts] = self._render_figures(out[parts], zoom[pick][parts], cores, [keep[i] for i in parts])
+        return [torch.from_numpy(images), torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
+
+    def _background(self, n: int, seed: int) -> list[torch.Tensor]:
+        """``[x, target = num_classes, labelled True]``: (almost) empty canvases, 0 to
+        ``background_pieces`` pieces of a random arrangement of the reset distribution."""
+        h = self.hparams
+        rng = np.random.default_rng(seed)
+        states = self.core.reset(rng, n)
+        active = np.flatnonzero(self.core.active)  # Tangram's pieces in play (labelled="figures")
+        keep = []
+        for _ in range(n):
+            m = int(rng.integers(0, min(h.background_pieces, len(active)) + 1))
+            keep.append(tuple(sorted(int(p) for p in rng.choice(active, size=m, replace=False))))
+        images = self._render_figures(states, np.ones(n), {}, keep)
+        return [torch.from_numpy(images), torch.full((n,), self.num_classes, dtype=torch.long),
+                torch.ones(n, dtype=torch.bool)]
 
     def _creation_images(self) -> tuple[np.ndarray, np.ndarray]:
         """The env's true creations of its training split whose label is one of the categories."""
@@ -306,7 +460,11 @@ class ClipRendersDataModule(L.LightningDataModule):
         if self._tensors:
             return
         h = self.hparams
-        images, labels = self._labelled_images()
+        if h.labelled == "figures":
+            states, labels, zoom = self._figure_states()
+            images = self._render_figures(states, zoom)
+        else:
+            images, labels = self._labelled_images()
         parts_train, val_tp = [], None
         if len(images) >= 2:
             tr, va = split_indices(len(images), h.val_fraction, h.seed)
@@ -314,7 +472,13 @@ class ClipRendersDataModule(L.LightningDataModule):
             val_tp = _batch(torch.from_numpy(images[va]), labels[va])
         if h.random_size:
             parts_train.append(self._random(h.random_size, h.seed + 1))
+        if h.background_size:
+            parts_train.append(self._background(h.background_size, h.seed + 4))
         check(parts_train, "ClipRendersDataModule: no training data (labelled='none' and random_size=0)")
+        if h.partial_size:
+            width = self.num_classes + int(self.background)
+            parts_train = [_soft(p, width) for p in parts_train]
+            parts_train.append(self._partial(states[tr], labels[tr], zoom[tr], h.partial_size, h.seed + 3, width))
         self._tensors = {"train": _cat(parts_train), "val_fp": self._random(h.val_random, h.seed + 2)}
         if val_tp is not None:
             self._tensors["val_tp"] = val_tp

@@ -60,7 +60,7 @@ class TrainCLI(LightningCLI):
 
         try:
             super().instantiate_classes()
-        except Exception as e:  # noqa: BLE001 - unwrap to the FlatplayError if there is one
+        except (FlatplayError, ValueError, TypeError) as e:  # jsonargparse wraps errors in ValueError
             cause: BaseException | None = e
             while cause is not None and not isinstance(cause, FlatplayError):
                 cause = cause.__cause__ or cause.__context__

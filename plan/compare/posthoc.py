@@ -26,7 +26,7 @@ def load_run(run_dir: str | Path):
     :func:`plan.rundir.read_trajectory` (every state)."""
     config = rundir.read_config(run_dir)
     core = make_core(config.env.name, **(config.env.params or {}))
-    states = np.asarray(rundir.read_trajectory(run_dir)[0], dtype=np.float64)
+    states = np.asarray(rundir.read_trajectory(run_dir)["states"], dtype=np.float64)
     check(states.ndim == 2 and states.shape[1] == core.state_dim,
           f"posthoc run {str(run_dir)!r}: states must be [T+1, {core.state_dim}], got {states.shape}",
           FlatplayError)

@@ -51,6 +51,8 @@ def make_parser():
     p.add_argument("--resources", type=Resources, default=Resources())
     p.add_argument("--bootstrap", type=Bootstrap, default=Bootstrap())
     p.add_argument("--title", type=str, default="")
+    p.add_argument("--wandb", type=Optional[Any], default=None,
+                   help="track every run with wandb (plan.tracking): a mode (offline) or a mapping")
     p.add_argument("--anchors", type=Optional[dict], default=None, help="free-form YAML anchors (ignored)")
     p.add_argument("--executor", type=str, default="local", help="local (worker processes) or ray")
     p.add_argument("--address", type=Optional[str], default=None,
@@ -115,7 +117,8 @@ def parse(argv: list[str]) -> tuple[SweepConfig, Any]:
         best=[_build(RankKey, b, f"best[{i}]") for i, b in enumerate(ns.best or [])],
         resources=_build(Resources, ns.resources, "resources"),
         bootstrap=_build(Bootstrap, ns.bootstrap, "bootstrap"),
-        title=ns.title or "")
+        title=ns.title or "",
+        wandb=_plain(ns.wandb))
     validate(cfg)
     if ns.executor not in ("local", "ray"):
         raise ConfigError(f"--executor must be local or ray, got {ns.executor!r}")
@@ -168,7 +171,7 @@ def run_sweep(cfg: SweepConfig, out: Path, *, executor: str = "local", address: 
     1: some failed (recorded in sweep.csv). Refuses a bad sweep before the first run."""
     settings = expand(cfg)
     seeds = cfg.seed_list()
-    plan_configs = resolve_settings(cfg, settings)
+    plan_configs = resolve_settings(cfg, settings, out.name)
     if (out / SWEEP_YAML).exists() and not resume:
         raise FlatplayError(f"--out {out} already holds a sweep; pass --resume to continue it or choose another --out")
     runs = make_runs(cfg, out, settings)
@@ -184,7 +187,8 @@ def run_sweep(cfg: SweepConfig, out: Path, *, executor: str = "local", address: 
     for i, run in enumerate(runs):
         if i in finished:
             rows[i] = R.row_from_summary(run, read_summary(run.dir), cfg.metrics)
-    todo = [Task(i, tuple(plan_argv(cfg, run.setting, run.seed, run.dir)), run.dir, threads_for(cfg.resources.cpus))
+    todo = [Task(i, tuple(plan_argv(cfg, run.setting, run.seed, run.dir, out.name)), run.dir,
+                 threads_for(cfg.resources.cpus))
             for i, run in enumerate(runs) if i not in finished]
     axes = R.axis_names(settings)
     print(f"flatplay sweep: {len(settings)} setting{'s' if len(settings) != 1 else ''} x {len(seeds)} "
@@ -234,7 +238,7 @@ def run_sweep(cfg: SweepConfig, out: Path, *, executor: str = "local", address: 
     ranked = [e for e in R.rank(entries, cfg.ranking()) if e["runs"] > e["failed"]]
     best = ranked[0] if ranked else None
     if best is not None:
-        R.write_best(out, cfg, best, _with_seed(plan_configs[best["setting"]], seeds[0]))
+        R.write_best(out, cfg, best, _untracked(_with_seed(plan_configs[best["setting"]], seeds[0])))
     R.write_summary_md(out, cfg, entries, axes, len(seeds), best)
     if plots:
         from plan.sweep.plots import plot_sweep
@@ -258,6 +262,11 @@ def _with_seed(plan_config: dict[str, Any], seed: int) -> dict[str, Any]:
     return {**plan_config, "run": {**plan_config.get("run", {}), "seed": seed}}
 
 
+def _untracked(plan_config: dict[str, Any]) -> dict[str, Any]:
+    """A plan config without its wandb section (named per run; not part of what a run computes)."""
+    return {**plan_config, "run": {k: v for k, v in plan_config.get("run", {}).items() if k != "wandb"}}
+
+
 def _finished(runs: list[Run], plan_configs: dict[str, dict[str, Any]], resume: bool) -> set[int]:
     """Indices of runs whose directory holds a finished run of the same config (``--resume``)."""
     done = set()
@@ -267,7 +276,7 @@ def _finished(runs: list[Run], plan_configs: dict[str, dict[str, Any]], resume: 
         if not (run.dir / SUMMARY).exists():
             continue
         saved = yaml.safe_load((run.dir / "config.yaml").read_text(encoding="utf-8"))
-        diff = _first_difference(_with_seed(plan_configs[run.setting.id], run.seed), saved)
+        diff = _first_difference(_untracked(_with_seed(plan_configs[run.setting.id], run.seed)), _untracked(saved))
         if diff is not None:
             raise FlatplayError(f"--resume: {run.dir} was run with a different config ({diff} differs); "
                                 f"choose another --out")

@@ -16,6 +16,7 @@ Layout of a sweep YAML file::
     best: [{metric: reached}, {metric: first_reached_step, mode: min}]
     resources: {cpus: 1, gpus: 0}                    # per run (Ray requests these)
     executor: local                                  # local | ray; --address, --workers, --max_retries
+    wandb: {mode: offline, project: flatplay}        # optional: every run tracked, grouped by sweep
 
 Every key also works on the command line as ``--dotted.key VALUE``.
 """
@@ -128,6 +129,7 @@ class SweepConfig:
     resources: Resources = field(default_factory=Resources)
     bootstrap: Bootstrap = field(default_factory=Bootstrap)
     title: str = ""
+    wandb: Optional[Any] = None     # plan.tracking's wandb section (a mapping or a mode); None: off
 
     def seed_list(self) -> list[int]:
         from plan.cli import parse_seeds

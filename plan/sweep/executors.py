@@ -127,6 +127,14 @@ class RayExecutor:
             ray.init(num_cpus=num_cpus, include_dashboard=False)
         return True
 
+    def _check_feasible(self, cluster: dict) -> None:
+        """Refuse resources no node can give (Ray would keep such tasks pending for ever)."""
+        for name, want in (("CPU", self.cpus), ("GPU", self.gpus)):
+            have = float(cluster.get(name, 0.0))
+            if want > have:
+                raise FlatplayError(f"resources.{name.lower()}s={want:g} per run, but the Ray cluster has "
+                                    f"{have:g} {name}s in all")
+
     def run(self, tasks: list[Task], on_done: OnDone) -> None:
         import ray
         from ray.exceptions import RayError, RayTaskError
@@ -135,6 +143,7 @@ class RayExecutor:
 
         started = self._init()
         try:
+            self._check_feasible(ray.cluster_resources())
             remote = ray.remote(run_trial).options(num_cpus=self.cpus, num_gpus=self.gpus,
                                                    max_retries=self.max_retries)
             pending = {remote.remote(list(t.argv), str(t.dir), t.threads): t for t in tasks}
@@ -160,9 +169,12 @@ def make_executor(kind: str, *, workers: int | None, address: str | None, cpus: 
                   max_retries: int):
     """The executor for ``--executor``; local workers default to the CPUs of this machine divided
     by ``resources.cpus``."""
+    import importlib.util
     import os
 
     if kind == "ray":
+        if importlib.util.find_spec("ray") is None:
+            raise FlatplayError("--executor ray needs Ray: pip install 'flatplay[ray]' (or 'ray[default]')")
         return RayExecutor(address, cpus, gpus, max_retries, workers)
     if address:
         raise FlatplayError("--address is for --executor ray; drop it or pass --executor ray")

@@ -22,6 +22,7 @@ from typing import Any
 
 from flatplay.errors import ConfigError
 from plan.sweep.config import Axis, SweepConfig, axis_keys, format_value, value_label
+from plan.tracking import sweep_run_overrides
 
 MAX_ID = 120
 _UNSAFE = re.compile(r"[^A-Za-z0-9._=,+\-]")
@@ -126,18 +127,22 @@ def override_args(overrides: dict[str, Any]) -> list[str]:
     return args
 
 
-def plan_argv(cfg: SweepConfig, setting: Setting, seed: int, out: Path | None = None) -> list[str]:
+def plan_argv(cfg: SweepConfig, setting: Setting, seed: int, out: Path | None = None,
+              sweep_name: str = "sweep") -> list[str]:
     """The ``flatplay plan`` arguments of one run (``--resume``: a run directory that holds an
     interrupted run continues it; an empty one starts fresh). Paths are absolute, so that a worker
     in another directory or on another node of a shared file system finds them."""
     argv = ["--config", str(Path(cfg.base).absolute()), *override_args(cfg.overrides), *override_args(setting.overrides),
             "--run.seed", str(seed)]
+    if cfg.wandb is not None:  # one wandb run per (setting, seed), grouped by the sweep (plan.tracking)
+        argv += sweep_run_overrides(cfg.wandb, sweep=sweep_name, setting_id=setting.id,
+                                    setting=setting.overrides, seed=seed)
     if out is not None:
         argv += ["--out", str(Path(out).absolute()), "--resume"]
     return argv
 
 
-def resolve_settings(cfg: SweepConfig, settings: list[Setting]) -> dict[str, dict[str, Any]]:
+def resolve_settings(cfg: SweepConfig, settings: list[Setting], sweep_name: str = "sweep") -> dict[str, dict[str, Any]]:
     """Every setting's full plan config as plain data (what its runs' config.yaml hold, at the first
     seed). Refuses (one line naming the setting) a setting whose plan config does not parse or
     validate, or whose environment parameters the env core refuses, before any run starts."""
@@ -152,7 +157,7 @@ def resolve_settings(cfg: SweepConfig, settings: list[Setting]) -> dict[str, dic
     resolved = {}
     for s in settings:
         try:
-            plan_cfg, _ = parse(plan_argv(cfg, s, seed))
+            plan_cfg, _ = parse(plan_argv(cfg, s, seed, sweep_name=sweep_name))
             make_core(plan_cfg.env.name, **plan_cfg.env.params)
         except ConfigError as e:
             where = f"setting {s.id}" if s.overrides else "overrides"

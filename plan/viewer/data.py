@@ -22,7 +22,8 @@ from plan.viewer.discover import Run
 
 # fields shown first (in this order) in the sort/filter menus; the rest follow alphabetically
 FIRST_FIELDS = ("name", "group", "setting", "seed", "status", "env", "steps", "reward", "top_class",
-                "top_prob", "entropy", "judge.category", "judge.score", "judge.recognized", "judge.agreed",
+                "top_prob", "entropy", "judge.verdict", "judge.category", "judge.score", "judge.recognized",
+                "judge.agreed",
                 "rair", "evals_per_s", "evaluations", "unique_evaluations", "seconds")
 
 
@@ -161,6 +162,8 @@ def judge_text(summary: dict[str, Any] | None) -> str | None:
         return None
     if not isinstance(judge, dict):
         return str(judge)
+    if isinstance(judge.get("verdict"), str) and judge["verdict"]:
+        return judge["verdict"]
     cat = judge.get("category", judge.get("label"))
     score = judge.get("score")
     text = str(cat) if cat is not None else "judged"

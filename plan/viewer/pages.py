@@ -126,10 +126,10 @@ def run_page(run: dict[str, Any], prev: dict[str, Any] | None, nxt: dict[str, An
     f = run["fields"]
     name = f["name"]
     nav = ['<a href="../../index.html">all runs</a>']
-    if prev:
-        nav.append(f'<a href="../{escape(prev["id"])}/index.html" rel="prev">previous: {escape(prev["fields"]["name"])}</a>')
-    if nxt:
-        nav.append(f'<a href="../{escape(nxt["id"])}/index.html" rel="next">next: {escape(nxt["fields"]["name"])}</a>')
+    for other, rel, word in ((prev, "prev", "previous"), (nxt, "next", "next")):
+        if other:
+            nav.append(f'<a href="../{escape(other["id"])}/index.html" rel="{rel}">'
+                       f'{word}: {escape(other["fields"]["name"])}</a>')
     facts = [(k, f.get(k)) for k in ("status", "env", "group", "setting", "seed", "steps", "reward", "top_class",
                                      "top_prob", "entropy", "rair", "evaluations", "unique_evaluations",
                                      "evals_per_s", "seconds") if f.get(k) is not None]

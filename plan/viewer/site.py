@@ -188,10 +188,12 @@ def _number(text: str | None) -> Any:
 
 
 def _pngs(src: Path, dst: Path) -> list[str]:
+    """Copy the plots of a compare output or group (``*.png`` and ``plots/*.png``); their site paths."""
     names = []
-    for p in sorted(src.glob("*.png")):
-        if _copy(p, dst / p.name):
-            names.append(p.name)
+    for p in sorted(src.glob("*.png")) + sorted(src.glob("plots/*.png")):
+        rel = p.relative_to(src).as_posix()
+        if _copy(p, dst / rel):
+            names.append(rel)
     return names
 
 
@@ -211,8 +213,9 @@ def _compare_page(c, site: Path) -> dict[str, Any]:
 def _group_page(g, site: Path, runs: list[dict[str, Any]]) -> dict[str, Any]:
     d = site / "groups" / g.id
     tables = []
-    if (g.path / "sweep.csv").is_file():
-        tables.append(("sweep.csv", _read_csv(g.path / "sweep.csv")))
+    for name in ("summary.csv", "sweep.csv"):  # flatplay sweep: per setting, per (setting, seed)
+        if (g.path / name).is_file():
+            tables.append((name, _read_csv(g.path / name)))
     agg = D.read_json(g.path / "aggregate.json")
     if isinstance(agg, dict) and isinstance(agg.get("seeds"), list):
         cols = {k: v for k, v in agg.items() if isinstance(v, list) and len(v) == len(agg["seeds"])}

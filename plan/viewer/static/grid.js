@@ -116,5 +116,6 @@
   });
   restore();
   apply(false);
+  document.body.setAttribute("data-ready-ms", String(Math.round(performance.now())));
   document.body.setAttribute("data-ready", "1");
 }());
