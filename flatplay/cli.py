@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("plan.demo", "free play on ShapeGridWorld with builtin:digits (< 3 min on 2 CPUs)"),
     "view": ("plan.viewer.cli", "a static site over runs, seeds, sweeps and comparisons (grid, step slider)"),
     "sweep": ("plan.sweep.cli", "a grid or random sweep of free-play runs, local worker processes or Ray"),
+    "judge": ("flatplay.judges.cli", "judge runs with an observer independent of the reward model; agreement"),
 }
 
 
@@ -60,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flatplay {name}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:
-        print(f"flatplay {name}: interrupted ({signal_name(e)})", file=sys.stderr)
+        detail = f"; {e.args[0]}" if e.args else ""  # e.g. how to resume (plan.cli)
+        print(f"flatplay {name}: interrupted ({signal_name(e)}){detail}", file=sys.stderr)
         return exit_status(e)
 
 

@@ -338,6 +338,7 @@ def validate(cfg: PlanConfig) -> None:
           f"reward: at least one of {', '.join(TERMS)} needs a non-zero weight")
     for name, spec in TERMS.items():
         term_cfg = getattr(cfg.reward, name)
+        check(math.isfinite(term_cfg.weight), f"reward.{name}.weight must be a finite number, got {term_cfg.weight}")
         if spec.params_of is not None:
             check_params(f"reward.{name}.params", term_cfg.params, spec.params_of, spec.given)
         if term_cfg.enabled:

@@ -2,7 +2,8 @@
 first command.
 
 Free play on ShapeGridWorld with ``builtin:digits`` from ``configs/plan/demo.yaml``, sized to finish
-in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh). Any
+in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh, over
+an earlier run in ``--out``, under the run directory's lock). Any
 further ``--section.key VALUE`` is a dotted override of the demo config, exactly as for
 ``flatplay plan`` (e.g. ``--reward.semantics.scorer model.safetensors``).
 """
@@ -14,9 +15,10 @@ import json
 import time
 from pathlib import Path
 
+from flatplay.atomic import check_output_folder
 from flatplay.errors import ConfigError, FlatplayError
 from plan.cli import parse, play_all
-from plan.rundir import SUMMARY, RunDir
+from plan.rundir import SUMMARY
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_CONFIG = REPO / "configs" / "plan" / "demo.yaml"
@@ -44,6 +46,9 @@ def main(argv: list[str] | None = None) -> int:
                               f"dotted config overrides such as --run.max_steps 10)")
     if not DEMO_CONFIG.exists():
         raise FlatplayError(f"flatplay demo needs {DEMO_CONFIG} (run it from a clone of the repository)")
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
+    out = check_output_folder(args.out)
     extra = ["--config", str(DEMO_CONFIG), "--run.seed", str(args.seed)]
     if args.steps is not None:
         if args.steps < 1:
@@ -52,10 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.wandb is not None:
         extra += ["--wandb", args.wandb]
     cfg, _ = parse(extra + overrides)
-    out = Path(args.out)
-    RunDir(out).clear()  # the demo always starts afresh
     t0 = time.perf_counter()
-    play_all(cfg, out, None, title="demo")
+    play_all(cfg, out, None, title="demo", overwrite=True)  # the demo always starts afresh
     summary = json.loads((out / SUMMARY).read_text())
     print(f"flatplay demo: made {summary.get('top_class')!r} (p = {summary.get('top_prob', 0):.3f}) "
           f"in {time.perf_counter() - t0:.0f} s; see {out / 'final.png'} and {out / 'animation.gif'}")

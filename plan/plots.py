@@ -12,6 +12,7 @@ import imageio.v2 as imageio
 import numpy as np
 
 from flatplay import atomic
+from flatplay.errors import check
 
 
 def _pyplot():
@@ -32,10 +33,11 @@ def write_png(path: str | Path, image: np.ndarray) -> None:
 
 def write_animation(path: str | Path, core: Any, states: np.ndarray, max_frames: int = 200, fps: int = 10) -> None:
     """animation.gif of the states (at most ``max_frames`` evenly spaced, always the first and last)."""
+    check(fps >= 1, f"run.animation_fps must be >= 1 (frames per second), got {fps}")
     idx = np.unique(np.linspace(0, len(states) - 1, min(max_frames, len(states))).round().astype(int))
     frames = core.render(np.asarray(states)[idx])
     with atomic.atomic_path(path) as tmp:
-        imageio.mimsave(tmp, list(frames), format="GIF", duration=1.0 / max(fps, 1), loop=0)
+        imageio.mimsave(tmp, list(frames), format="GIF", duration=1.0 / fps, loop=0)
 
 
 def milestones(n_steps: int, n: int = 6) -> list[int]:

@@ -74,11 +74,48 @@ text = ["# Section 3.3 with `flatplay sweep`: closeness on the Tangram house", "
         "varies it; sum-gamma uses gamma 0.9, best-l and last-l window 3.", "",
         "## What it shows" + (kept if kept else "\n\n(to be written from the tables below)\n"), "## Tables", ""]
 
+def diagnose(name, *extra):
+    """Per setting, from the run directories: pieces within epsilon of the house at the end (corners
+    under the best cyclic relabelling), their mean largest corner error otherwise, the share of
+    executed moves the env rejected (overlap) and the distance gained over the last 20 steps."""
+    import numpy as np, yaml
+    from flatplay.envs import make_core
+    from plan.sweep.settings import runs
+    cfg, _ = parse(["--config", f"configs/sweep/{name}.yaml", *extra])
+    cores, table = {}, {}
+    for run in runs(cfg, out / name):
+        if not (run.dir / "summary.json").exists():
+            continue
+        pc = yaml.safe_load((run.dir / "config.yaml").read_text())
+        key = json.dumps(pc["env"], sort_keys=True)
+        if key not in cores:
+            core = make_core(pc["env"]["name"], **pc["env"]["params"])
+            cores[key] = (core, core.closeness_points(core.creation_state(pc["reward"]["closeness"]["target"])),
+                          core.closeness_groups(), pc["reward"]["closeness"]["epsilon"])
+        core, target, groups, eps = cores[key]
+        with np.load(run.dir / "trajectory.npz") as t:
+            final, valid = core.closeness_points(t["states"][-1]), t["valid"]
+        errs = [min(np.abs(np.roll(final[g], k, axis=0) - target[g]).max() for k in range(len(g))) for g in groups]
+        rewards = [json.loads(line)["reward"] for line in (run.dir / "steps.jsonl").read_text().splitlines()]
+        gain = rewards[-1] - rewards[-21] if len(rewards) > 20 else float("nan")
+        table.setdefault(run.setting.id, []).append(
+            (sum(e <= eps for e in errs), np.mean([e for e in errs if e > eps] or [np.nan]), 1 - valid.mean(), gain))
+    lines = ["| setting | pieces placed (of 7) | max corner error of the others | rejected moves | gain in the last 20 steps |",
+             "|---|---|---|---|---|"]
+    for sid, v in table.items():
+        a = np.array(v, dtype=float)
+        lines.append(f"| {sid} | {a[:, 0].mean():.1f} | {np.nanmean(a[:, 1]) if np.isfinite(a[:, 1]).any() else float('nan'):.3f} "
+                     f"| {a[:, 2].mean():.2f} | {np.nanmean(a[:, 3]):.3f} |")
+    return "\n".join(lines) + "\n"
+
 cfg, e = entries("section33")
 for p in ("1", "3"):
     text += [f"### Aggregation x horizon, persistency {p} (reset: house orientations, 60 steps, 5 seeds)", "",
              "Reached within 60 steps:", "", R.pivot_table(e, "aggregation", "horizon", "reached", {"persistency": p}),
              "Steps to reach:", "", R.pivot_table(e, "aggregation", "horizon", "first_reached_step", {"persistency": p})]
+text += ["### Why: how the runs end (section33, 5 seeds per row, means over runs)", "",
+         "Epsilon = 0.051 as in `reached`; a rejected move leaves the state unchanged.", "",
+         diagnose("section33")]
 cfg, e = entries("section33_step")
 text += ["### Env step size x aggregation (horizon 8, persistency 1, 60 steps, 5 seeds)", "",
          "A continuous action moves a piece a / step canvas widths.", "",

@@ -1,11 +1,24 @@
-"""Shared fixtures: tiny random reward models built once per test session (see helpers_clip)."""
+"""Shared fixtures: tiny random reward models built once per test session (see helpers_clip), and
+the hypothesis profiles of the property-based tests.
+
+Hypothesis profiles: "default" (what every run uses) keeps the fuzz suites fast, a few dozen
+examples each and no per-example deadline (the machine is shared); ``pytest
+--hypothesis-profile deep`` runs many more examples for a long search.
+"""
 
 import pytest
 import torch
+from hypothesis import HealthCheck, settings
 
 from helpers_clip import make_tiny_clip_dir, make_tiny_flatnet_export
 
 torch.set_num_threads(1)
+
+# database=None: no .hypothesis/ folder in the work tree (a failure prints its reproducing example)
+settings.register_profile("default", max_examples=15, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("deep", max_examples=400, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow])
 
 
 @pytest.fixture(scope="session")

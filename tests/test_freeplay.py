@@ -1,5 +1,6 @@
 """Free play end to end: run directories with a classifier and a tiny CLIP, exact dedupe, refusals."""
 
+import dataclasses
 import json
 
 import imageio.v2 as imageio
@@ -12,8 +13,10 @@ from flatplay.cli import main as flatplay_main
 from flatplay.envs import make_core
 from flatplay.scorers.checkpoint import make_meta, save_export
 from flatplay.scorers.flatnet import build_flatnet
+from flatplay.errors import ConfigError
+from plan import config as plan_config
 from plan.cli import main as plan_main, parse
-from plan.config import Schedule, from_dict
+from plan.config import Schedule, TermConfig, from_dict, register_term
 from plan.freeplay import FreePlay, build
 from plan.rundir import OUTPUTS, read_config, read_steps, read_trajectory
 
@@ -216,3 +219,74 @@ def test_hooks_see_every_step_of_every_seed(tmp_path):
     assert json.loads((tmp_path / "runs" / "aggregate.json").read_text())["seeds"] == [0, 1]
     for seed in (0, 1):
         assert yaml.safe_load((tmp_path / "runs" / f"seed_{seed}" / "config.yaml").read_text())["run"]["seed"] == seed
+
+
+# --- a reward term defined outside the package: one registration ---------------------------------------
+@dataclasses.dataclass
+class NoveltyConfig(TermConfig):
+    """-scale * L1 distance of a state from the episode's initial state."""
+
+    scale: float = 1.0
+
+    def check(self, where):
+        if self.scale <= 0:
+            raise ConfigError(f"{where}.scale must be > 0, got {self.scale}")
+
+
+class Novelty:
+    needs_images = False
+
+    def __init__(self, scale):
+        self.scale = scale
+
+    def reset(self, initial_state, initial_image):
+        self.initial = np.asarray(initial_state, dtype=np.float64)
+
+    def __call__(self, states, images=None):
+        return -self.scale * np.abs(states - self.initial).sum(-1)
+
+
+@pytest.fixture
+def registered(monkeypatch):
+    """Forget the terms a test registers (and the RewardConfig made from them) afterwards."""
+    monkeypatch.setattr(plan_config, "RewardConfig", plan_config.RewardConfig)
+    names = list(plan_config.TERMS)
+    yield
+    for name in [n for n in plan_config.TERMS if n not in names]:
+        del plan_config.TERMS[name]
+
+
+def test_register_term_adds_a_term_to_config_cli_and_free_play(tmp_path, registered, capsys):
+    path = tmp_path / "cfg.yaml"
+    path.write_text(yaml.safe_dump({"env": {"name": "shapegrid", "params": SMALL_GRID},
+                                    "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
+                                    "planner": TINY_PLANNER, "run": {"max_steps": 3}}))
+    stop = lambda record, state: (_ for _ in ()).throw(KeyboardInterrupt) if record["step"] == 1 else None
+    with pytest.raises(KeyboardInterrupt):  # a run directory written before the registration
+        plan_main(["--config", str(path), "--out", str(tmp_path / "before")], on_step=[stop])
+
+    register_term("novelty", NoveltyConfig, lambda cfg, ctx: Novelty(cfg.scale))
+    with pytest.raises(ConfigError, match="'novelty' is already registered"):
+        register_term("novelty", NoveltyConfig, lambda cfg, ctx: Novelty(cfg.scale))
+    with pytest.raises(ConfigError, match="must be a dataclass subclass of plan.config.TermConfig"):
+        register_term("other", dict, lambda cfg, ctx: None)
+    cfg, _ = parse(["--config", str(path), "--reward.novelty.weight", "0.5", "--reward.novelty.scale", "2"])
+    assert cfg.reward.novelty == NoveltyConfig(weight=0.5, scale=2.0)
+    capsys.readouterr()
+    assert flatplay_main(["plan", "--config", str(path), "--reward.novelty.weight", "0.5",
+                          "--reward.novelty.scale", "-1", "--out", str(tmp_path / "bad")]) == 2
+    assert "reward.novelty.scale must be > 0, got -1.0" in capsys.readouterr().err
+
+    out = tmp_path / "run"
+    assert plan_main(["--config", str(path), "--reward.novelty.weight", "0.5", "--reward.novelty.scale", "2",
+                      "--out", str(out)]) == 0
+    records = read_steps(out / "steps.jsonl")
+    states = read_trajectory(out)["states"]
+    for r, state in zip(records, states[1:]):
+        assert list(r["terms"]) == ["regularity", "novelty"] and r["weights"]["novelty"] == 0.5
+        assert r["terms"]["novelty"] == -2.0 * np.abs(state - states[0]).sum()  # by hand
+        assert r["reward"] == r["terms"]["regularity"] + 0.5 * r["terms"]["novelty"]
+    assert read_config(out).reward.novelty.scale == 2.0  # in config.yaml
+    # the run written before the registration resumes: the new term keeps its default (off)
+    assert plan_main(["--config", str(path), "--out", str(tmp_path / "before"), "--resume"]) == 0
+    assert [list(r["terms"]) for r in read_steps(tmp_path / "before" / "steps.jsonl")] == [["regularity"]] * 3

@@ -66,13 +66,15 @@ def test_injected_interruption_then_resume_gives_the_same_run(tmp_path, cache):
     assert [s["unique_evaluations"] for s in steps_cut] == [s["unique_evaluations"] for s in steps_full]
 
 
-def test_resume_drops_a_step_line_written_after_the_last_resume_state(tmp_path):
+@pytest.mark.parametrize("tail", ["complete", "partial"])
+def test_resume_drops_a_step_line_written_after_the_last_resume_state(tmp_path, tail):
     with pytest.raises(Interrupt):
         run(build(config()), tmp_path / "cut", on_step=[interrupt_after(2)])
     steps = tmp_path / "cut" / "steps.jsonl"
     lines = steps.read_text().splitlines()
-    # a crash between the steps.jsonl line and the resume state: an extra line and a partial one
-    steps.write_text("\n".join(lines + [lines[-1].replace('"step": 2', '"step": 3'), '{"step": 4, "ter']) + "\n")
+    # a crash between the steps.jsonl line and the resume state: step 3's line, whole or cut short
+    extra = lines[-1].replace('"step": 2', '"step": 3')
+    steps.write_text("\n".join(lines) + "\n" + (extra + "\n" if tail == "complete" else extra[:20]))
     run(build(config()), tmp_path / "cut", resume=True)
     run(build(config()), tmp_path / "full")
     for a, b in zip(trajectory(tmp_path / "full"), trajectory(tmp_path / "cut")):

@@ -398,3 +398,38 @@ def test_sweep_overrides_reach_the_plan_run(tmp_path, wandb_env, tiny_flatnet_ex
     assert got["config"]["setting"] == "w-1.0" and got["config"]["seed"] == 2
     assert got["config"]["reward.regularity.weight"] == 1.0 and got["config"]["sweep"] == "rair"
     assert got["config"]["reward"]["regularity"]["weight"] == 1.0  # the resolved config as well
+
+
+# --- wired into flatplay compare ---------------------------------------------------------------------
+COMPARE_SMALL = ["--samples.n_random", "16", "--samples.n_true", "8", "--samples.n_rollouts", "2",
+                 "--samples.rollout_steps", "5", "--bootstrap.n", "50", "--progress", "false"]
+
+
+def test_compare_logs_its_metrics_table(tmp_path, wandb_env, tiny_flatnet_export, capsys):
+    import csv
+
+    from flatplay.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", str(tiny_flatnet_export), *COMPARE_SMALL, "--out", str(out),
+                 "--wandb", '{"mode": "offline", "project": "cmp", "tags": ["e1"]}']) == 0
+    (folder,) = offline_runs(wandb_env)
+    got = read_offline_run(folder)
+    assert got["job_type"] == "compare" and got["project"] == "cmp" and got["tags"] == ["e1"]
+    assert got["config"]["models"][0]["spec"].endswith("flatnet.safetensors")
+    (table,) = [m for m in got["media"] if m.endswith(".table.json")]
+    doc = json.loads((folder / "files" / "media" / table).read_text())
+    with open(out / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert doc["columns"] == list(rows[0]) and [r[0] for r in doc["data"]] == [r["model"] for r in rows]
+    fp = doc["columns"].index("fp_entropy")
+    assert doc["data"][0][fp] == pytest.approx(float(rows[0]["fp_entropy"]))
+    plots = sorted(p.stem for p in out.glob("*.png"))
+    assert plots and all(any(m.startswith(f"images/plots/{stem}") for m in got["media"]) for stem in plots)
+    # a bad setting is one line, before anything is measured or written
+    capsys.readouterr()
+    assert main(["compare", str(tiny_flatnet_export), *COMPARE_SMALL, "--out", str(tmp_path / "cmp2"),
+                 "--wandb", '{"mode": "offline", "project": "a#b"}']) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Invalid project name" in err
+    assert not (tmp_path / "cmp2").exists()

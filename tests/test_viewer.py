@@ -352,9 +352,15 @@ def test_step_slider_updates_image_and_numbers_in_chromium(browser, runs, site, 
     assert "initial state" in browser.find_element(By.ID, "terms").text
     slider.send_keys(Keys.ARROW_RIGHT)
     assert browser.find_element(By.ID, "step-out").text == "1" and frame.get_attribute("data-step") == "1"
-    assert cell("reward") == f"{records[0]['reward']:.4g}"
-    assert cell("terms.semantics") == f"{records[0]['terms']['semantics']:.4g}"
-    assert cell("top_class") == records[0]["top_class"]
+    from plan.viewer.data import step_rows
+    from plan.viewer.pages import fmt
+
+    row = step_rows(records[:1])[0]
+    assert {"reward", "terms.semantics", "terms.regularity", "weights.regularity", "entropy", "top_prob"} <= set(row)
+    for key, value in row.items():  # every number of the step, written as the Python side writes it
+        if key not in ("step", "action"):
+            assert cell(key) == fmt(value), key
+    assert cell("reward") == f"{records[0]['reward']:.4g}" and cell("top_class") == records[0]["top_class"]
     assert slider.get_attribute("aria-valuetext").startswith("step 1: top class")
     if not np.array_equal(states[0], states[-1]):
         assert first_png != last_png  # a different state, a different picture

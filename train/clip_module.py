@@ -6,24 +6,38 @@ on a batch of renders: cross-entropy over the category prompts on labelled rende
 with ``p = softmax(logit_scale * cos(image, prompt))`` (tau = 1 / logit_scale, 0.01 for CLIP).
 The prompt of category c is ``prefix + c + suffix``.
 
-The open_clip model is ``self.net``; ``freeze_text`` keeps the text tower fixed (its prompt
+The open_clip model is ``self.net``: loaded from a scorer spec (``model``: open_clip weights, or a
+flatplay CLIP checkpoint/export to fine-tune further, e.g. ``builtin:tangram-base``) or, with
+``model_cfg``, a randomly initialised open_clip architecture (pretrained=None; e.g. the small
+CLIP of ``builtin:tangram``). ``freeze_text`` keeps the text tower fixed (its prompt
 embeddings are then computed once), ``train_last_k`` trains only the last k vision blocks (plus
-the final norm and projection). Precision (``bf16-mixed``, ``16-mixed``) and DDP come from the
+the final norm and projection). ``baseline_prompt`` adds one more prompt to the training softmax,
+the class of the DataModule's background renders (``background_size``; e.g. "A white canvas", the
+text baseline ``l_b`` of (2.22)); scoring and validation use the categories alone.
+``prompt_templates`` trains the text tower on further ``(prefix, suffix)`` pairs, one per step in
+turn after the model's own, so other prompt templates mean something to it too. Precision
+(``bf16-mixed``, ``16-mixed``) and DDP come from the
 Trainer. Checkpoints carry ``checkpoint["flatplay"]`` (kind "openclip", written by
 ``flatplay.scorers.checkpoint.scorer_metadata``), loadable by ``load_scorer``.
 """
 
 from __future__ import annotations
 
+import json
+import logging
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import lightning as L
+import open_clip
 import torch
 import torch.nn.functional as F
 
 from flatplay.errors import ConfigError, check
 from flatplay.scorers import load_scorer
 from flatplay.scorers.checkpoint import scorer_metadata
+from flatplay.scorers.openclip import OpenClipScorer
 from flatplay.scorers.preprocess import to_clip_tensor
 from train.flatnet_module import train_config, training_context
 from train.losses import regularized_loss
@@ -41,18 +55,34 @@ class ClipFinetuneModule(L.LightningModule):
         freeze_text: keep the text tower fixed.
         train_last_k: train only the last k vision blocks (None = the whole vision tower).
         lr, weight_decay: AdamW.
+        model_cfg: an open_clip model config (``embed_dim``, ``vision_cfg``, ``text_cfg``, ...): build
+            that architecture with random weights instead of loading ``model``, which then only
+            names it (the metadata's ``model_name``).
+        baseline_prompt: the extra training prompt of the background class (see above).
+        prompt_templates: further ``[prefix, suffix]`` pairs trained in turn (needs a trainable text
+            tower).
     """
 
     def __init__(self, model: str = "openclip:ViT-B-32:openai", categories: list[str] | None = None,
                  prefix: str = "", suffix: str = "", kappa: float = 0.5, random_weight: float = 1.0,
                  freeze_text: bool = True, train_last_k: int | None = None, lr: float = 1e-5,
-                 weight_decay: float = 0.0):
+                 weight_decay: float = 0.0, model_cfg: dict[str, Any] | None = None,
+                 baseline_prompt: str | None = None, prompt_templates: list[list[str]] | None = None):
         super().__init__()
         check(kappa >= 0, f"kappa must be >= 0, got {kappa}")
         check(train_last_k is None or train_last_k >= 0, f"train_last_k must be >= 0, got {train_last_k}")
+        templates = [tuple(t) for t in prompt_templates or []]
+        check(all(len(t) == 2 and all(isinstance(x, str) for x in t) for t in templates),
+              f"prompt_templates must be [prefix, suffix] pairs of strings, got {prompt_templates!r}")
+        check(not templates or not freeze_text, "prompt_templates need a trainable text tower (freeze_text: false)")
         self.save_hyperparameters()
-        check(model.startswith("openclip:"), f"model must be an openclip:... spec, got {model!r}")
-        scorer = load_scorer(model)  # the same factory as inference: weights, config, preprocessing
+        if model_cfg is not None:
+            scorer = random_openclip(model, model_cfg)
+        else:
+            scorer = load_scorer(model)  # the same factory as inference: weights, config, preprocessing
+        check(isinstance(scorer, OpenClipScorer), f"model must be an open_clip scorer spec (openclip:..., or a "
+                                                  f"flatplay CLIP checkpoint or export), got {model!r}")
+        self.templates = [(prefix, suffix), *templates]
         self.net = scorer.model.train()
         self.tokenizer = scorer.tokenizer
         arch = scorer.meta["architecture"]
@@ -62,7 +92,7 @@ class ClipFinetuneModule(L.LightningModule):
         self.categories: list[str] | None = list(categories) if categories else None
         self.render: dict[str, Any] | None = None
         self.training_context: dict[str, Any] = {}  # data and trainer settings, recorded in setup
-        self._text_cache: torch.Tensor | None = None
+        self._text_cache: dict[tuple[str, ...], torch.Tensor] = {}
         self._freeze()
 
     # --- which parameters train -----------------------------------------------------------------
@@ -99,34 +129,46 @@ class ClipFinetuneModule(L.LightningModule):
             check(dm.hparams.image_size == self.image_size,
                   f"data.image_size must be the model's input size {self.image_size}, got {dm.hparams.image_size}")
             self.render = dm.metadata().get("render")
+            check(not getattr(dm, "background", False) or self.hparams.baseline_prompt,
+                  "data.background_size > 0 needs model.baseline_prompt (the text its background renders are paired with)")
         check(self.categories is not None, "model.categories must be given when training without a DataModule")
 
     # --- scoring ---------------------------------------------------------------------------------
-    def prompts(self) -> list[str]:
-        return [f"{self.hparams.prefix}{c}{self.hparams.suffix}" for c in self.categories]
+    def prompts(self, template: int = 0) -> list[str]:
+        prefix, suffix = self.templates[template]
+        return [f"{prefix}{c}{suffix}" for c in self.categories]
 
-    def text_embeddings(self) -> torch.Tensor:
-        if self.hparams.freeze_text and self._text_cache is not None and self._text_cache.device == self.device:
-            return self._text_cache
-        tokens = self.tokenizer(self.prompts()).to(self.device)
+    def training_prompts(self, step: int) -> list[str]:
+        """The prompts of training step ``step``: the categories in template ``step mod T``, then the
+        baseline prompt when there is one."""
+        extra = [self.hparams.baseline_prompt] if self.hparams.baseline_prompt else []
+        return self.prompts(step % len(self.templates)) + extra
+
+    def text_embeddings(self, prompts: list[str] | None = None) -> torch.Tensor:
+        prompts = self.prompts() if prompts is None else prompts
+        cached = self._text_cache.get(tuple(prompts)) if self.hparams.freeze_text else None
+        if cached is not None and cached.device == self.device:
+            return cached
+        tokens = self.tokenizer(prompts).to(self.device)
         with torch.set_grad_enabled(not self.hparams.freeze_text and torch.is_grad_enabled()):
             emb = F.normalize(self.net.encode_text(tokens).float(), dim=-1)
         if self.hparams.freeze_text and not torch.is_inference_mode_enabled():
-            self._text_cache = emb.detach()  # (inference tensors from validation cannot enter autograd)
+            self._text_cache[tuple(prompts)] = emb.detach()  # (inference tensors from validation cannot enter autograd)
         return emb
 
     def to_input(self, images: torch.Tensor) -> torch.Tensor:
         """uint8 ``[N, h, w, 3]`` -> the model's normalised input (the scorer's own preprocessing)."""
         return to_clip_tensor(images, self.image_size, self.clip_mean, self.clip_std, self.device)
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        """Logits ``[N, C]`` over the category prompts."""
+    def forward(self, images: torch.Tensor, prompts: list[str] | None = None) -> torch.Tensor:
+        """Logits ``[N, C]`` over the category prompts (or over ``prompts``)."""
         img = F.normalize(self.net.encode_image(self.to_input(images)).float(), dim=-1)
-        return self.net.logit_scale.exp().float() * img @ self.text_embeddings().T
+        return self.net.logit_scale.exp().float() * img @ self.text_embeddings(prompts).T
 
     def training_step(self, batch, batch_idx):
         images, target, labelled = batch
-        parts = regularized_loss(self(images), target, labelled, self.hparams.kappa, self.hparams.random_weight)
+        logits = self(images, self.training_prompts(self.global_step))
+        parts = regularized_loss(logits, target, labelled, self.hparams.kappa, self.hparams.random_weight)
         self.log_dict({f"train/{k}": v for k, v in parts.items()}, batch_size=len(images))
         self.log("train_loss", parts["loss"], prog_bar=True, batch_size=len(images))
         return parts["loss"]
@@ -172,3 +214,25 @@ def _vision_blocks(visual: torch.nn.Module) -> list[torch.nn.Module]:
     if stages:
         return stages
     raise ConfigError(f"train_last_k: cannot find the blocks of vision tower {type(visual).__name__}")
+
+
+def random_openclip(name: str, model_cfg: dict[str, Any]) -> OpenClipScorer:
+    """The open_clip architecture ``model_cfg`` with random weights (torch's generator; seeded by
+    ``seed_everything``), built by open_clip's own local-dir factory as ``openclip_from_checkpoint``
+    rebuilds it, with metadata architecture ``{"model_name": name, "model_cfg": model_cfg}``."""
+    check(isinstance(model_cfg, dict) and {"embed_dim", "vision_cfg", "text_cfg"} <= set(model_cfg),
+          f"model_cfg must be an open_clip model config with embed_dim, vision_cfg and text_cfg, got {model_cfg!r}")
+    quiet = logging.getLogger("open_clip")  # "initialized randomly": what was asked for
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        with tempfile.TemporaryDirectory(prefix="flatplay-clip-") as tmp:
+            Path(tmp, "open_clip_config.json").write_text(json.dumps({"model_cfg": model_cfg}))
+            net = open_clip.create_model(f"local-dir:{tmp}", pretrained=None)
+            tokenizer = open_clip.get_tokenizer(f"local-dir:{tmp}")
+    except (TypeError, ValueError, KeyError, RuntimeError) as e:
+        raise ConfigError(f"model_cfg: open_clip could not build the model ({str(e).splitlines()[0][:200]})") from None
+    finally:
+        quiet.setLevel(level)
+    meta = scorer_metadata("openclip", {"model_name": name, "model_cfg": model_cfg}, [])
+    return OpenClipScorer(net, tokenizer, meta=meta)

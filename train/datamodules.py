@@ -38,12 +38,14 @@ from flatplay.figures import (augment_figure, displace_pieces, figure_names, fig
                               mirror_figure, piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
+from train.resume import SeededShuffle
 
 FLATNET_NORMALIZATION = {"mean": [0.5], "std": [0.5]}
 
 
-def _loader(tensors: list[torch.Tensor], batch_size: int, shuffle: bool, num_workers: int, seed: int):
-    generator = torch.Generator().manual_seed(seed) if shuffle else None
+def _loader(tensors: list[torch.Tensor], batch_size: int, shuffle: bool, num_workers: int,
+            generator: torch.Generator | None = None):
+    """``generator``: the training shuffle's (:class:`train.resume.SeededShuffle`, saved in checkpoints)."""
     return DataLoader(TensorDataset(*tensors), batch_size=batch_size, shuffle=shuffle, generator=generator,
                       num_workers=num_workers, persistent_workers=num_workers > 0)
 
@@ -70,7 +72,7 @@ def _soft(part: list[torch.Tensor], width: int) -> list[torch.Tensor]:
     return [x, soft, labelled]
 
 
-class DigitsGridDataModule(L.LightningDataModule):
+class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
     """Digits (or glyphs) on the ShapeGridWorld grid for flatnet (Appendix E, Table E.1).
 
     Args:
@@ -178,14 +180,15 @@ class DigitsGridDataModule(L.LightningDataModule):
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
 
     def train_dataloader(self):
-        return _loader(self._tensors["train"], self.hparams.batch_size, True, self.hparams.num_workers, self.hparams.seed)
+        return _loader(self._tensors["train"], self.hparams.batch_size, True, self.hparams.num_workers,
+                       self.shuffle_generator())
 
     def val_dataloader(self):
         h = self.hparams
-        return [_loader(self._tensors[k], h.batch_size, False, h.num_workers, h.seed) for k in ("val_tp", "val_fp")]
+        return [_loader(self._tensors[k], h.batch_size, False, h.num_workers) for k in ("val_tp", "val_fp")]
 
 
-class ClipRendersDataModule(L.LightningDataModule):
+class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
     """Labelled renders and uniform-labelled random renders for CLIP fine-tuning (3.2, Appendix E).
 
     Args:
@@ -485,12 +488,12 @@ class ClipRendersDataModule(L.LightningDataModule):
 
     def train_dataloader(self):
         h = self.hparams
-        return _loader(self._tensors["train"], h.batch_size, True, h.num_workers, h.seed)
+        return _loader(self._tensors["train"], h.batch_size, True, h.num_workers, self.shuffle_generator())
 
     def val_dataloader(self):
         h = self.hparams
         keys = [k for k in ("val_tp", "val_fp") if k in self._tensors]
-        return [_loader(self._tensors[k], h.batch_size, False, h.num_workers, h.seed) for k in keys]
+        return [_loader(self._tensors[k], h.batch_size, False, h.num_workers) for k in keys]
 
 
 def _folder(path: str) -> Path:

@@ -15,6 +15,8 @@ from typing import Optional
 
 from lightning.pytorch.cli import LightningCLI
 
+from train.cli import SUBCOMMANDS
+
 # torch's intra-op thread count under trainer.deterministic when --threads is not given: CPU
 # reductions (convolution backward, matmul) split their sums by thread, so the trained weights
 # depend on the thread count; one thread makes them the same on every machine of a kind.
@@ -112,18 +114,71 @@ def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
     from train.datamodules import ClipRendersDataModule, DigitsGridDataModule  # noqa: F401
     from train.flatnet_module import FlatnetModule  # noqa: F401
 
-    defaults = {"logger": lazy_instance(CSVLogger, save_dir="runs/train"), "log_every_n_steps": 10}
+    from train.resume import RngStateCallback
+
+    # RngStateCallback: a trainer default callback is always present (resume is bit-identical, train.resume)
+    defaults = {"logger": lazy_instance(CSVLogger, save_dir="runs/train"), "log_every_n_steps": 10,
+                "callbacks": [RngStateCallback()]}
+    # exit_on_error=False (every parser): a parse error is raised, and run() reports it as one line
+    quiet = {"exit_on_error": False}
     return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run,
                     trainer_defaults=defaults, save_config_kwargs={"overwrite": True},
-                    parser_kwargs={"prog": "flatplay train"})
+                    parser_kwargs={"prog": "flatplay train", **quiet, **{name: quiet for name in SUBCOMMANDS}})
 
 
 def run(argv: list[str]) -> None:
-    """Run ``flatplay train`` with ``argv`` (a subcommand first)."""
+    """Run ``flatplay train`` with ``argv`` (a subcommand first). A parse error (an unknown option or
+    class_path, a bad value, a config file that is not YAML) is a one-line FlatplayError."""
     import warnings
 
+    from jsonargparse import ArgumentError
+
+    from flatplay.errors import ConfigError
+
+    check_config_files(argv)
     # Lightning 2.6 calls jsonargparse APIs that jsonargparse 4.49+ deprecates: not the user's concern
     os.environ.setdefault("JSONARGPARSE_DEPRECATION_WARNINGS", "off")
     with warnings.catch_warnings():  # flatplay passes its own argv on purpose
         warnings.filterwarnings("ignore", message=".*args parameter is intended.*")
-        make_cli(argv)
+        try:
+            make_cli(argv)
+        except ArgumentError as e:
+            raise ConfigError(one_line(str(e))) from None
+
+
+# lines of jsonargparse's messages that say nothing about the mistake itself
+_NOISE = ("Does not validate against any of the Union subtypes", "Subtypes:", "Errors:", "Given value type:",
+          "Given value:", "Expected a <class 'NoneType'>", "tip: For details", "Expected a path but")
+
+
+def one_line(message: str) -> str:
+    """jsonargparse's multi-line parse error as one line: the key and the innermost problem."""
+    lines = [ln.strip().lstrip("- ").strip() for ln in message.strip().splitlines()]
+    kept = [ln for ln in lines if ln and not ln.startswith(_NOISE)]
+    text = " ".join(kept) or "invalid arguments"
+    return text if len(text) <= 400 else text[:397] + "..."
+
+
+def check_config_files(argv: list[str]) -> None:
+    """Each ``--config FILE`` that names a file must be readable YAML: a syntax error is one line with
+    the file, line and column (jsonargparse would report it split over lines, without the file)."""
+    import yaml
+
+    from flatplay.errors import ConfigError
+
+    paths = [a.split("=", 1)[1] for a in argv if a.startswith("--config=")]
+    paths += [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in ("--config", "-c")]
+    for path in map(Path, paths):
+        if path.is_dir():
+            raise ConfigError(f"--config {path}: is a folder, not a config file")
+        if not path.is_file():
+            continue  # jsonargparse says "File does not exist" (or reads the value as inline YAML)
+        try:
+            yaml.safe_load(path.read_text(encoding="utf-8"))
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+            raise ConfigError(f"--config {path}: not valid YAML ({problem}{where})") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"--config {path}: cannot be read ({e})") from None

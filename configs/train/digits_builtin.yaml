@@ -13,9 +13,11 @@
 # - + 3000 scrambled digits (this model; flatplay/data/scrambled.py): a training digit with a fraction
 #   f ~ U(0, 1) of its cells moved to random free cells, soft target w * onehot + (1 - w) * uniform,
 #   w = (1 - f)^2, trained like the random arrangements. A slope from random towards real digits that
-#   ranks "more digit-like" higher. Held-out accuracy 0.903, TP entropy 0.462, FP entropy 0.996.
-#   Demo seeds 0-4: "9" 0.988 (weak), "2" 0.992, "2" 0.993, "2" 0.987, "0" 0.988: four of five read
-#   as their top class (strokes of a 2, a ring for 0), against one of five before. Power 1 (linear
+#   ranks "more digit-like" higher. Held-out accuracy 0.900, TP entropy 0.462, FP entropy 0.996
+#   (retrained after the float64 normalisation change in preprocessing; before: 0.903 / 0.462 / 0.996).
+#   Demo seeds 0-4: "9" 0.993 (scattered), "2" 0.979, "2" 0.989, "2" 0.986, "9" 0.988 (a loop with a
+#   tail): four of five read as their top class (strokes of a 2), against one of five before the
+#   scrambled digits (the model trained before the preprocessing change gave "0" on seed 4). Power 1 (linear
 #   weight) read 2-3 of 5 ("6" on seed 4 was scattered); 6000 scrambled with power 2 read 2-3 of 5.
 #   Caveat: three of the five seeds make a "2" (less class variety than before).
 # Made by scripts/make_builtin.sh (which rebuilds it and compares it byte for byte with the shipped file):

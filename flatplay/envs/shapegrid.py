@@ -43,6 +43,7 @@ is left in an object's window (a crowded grid) it takes a random free cell anywh
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -472,6 +473,45 @@ class ShapeGridCore(EnvCore):
             level = (255.0 - level) if p.invert else level
             out[b, y, :, x, :] = np.where(sprite[None], level[:, None, None, None], bg).astype(np.uint8)
         return out.reshape(batch + self.image_shape)
+
+    def block_sums(self, states: np.ndarray, kh: int, kw: int) -> np.ndarray:
+        """Integer sums over every ``kh x kw`` pixel block of the render and its 3 channels,
+        ``int64 [..., height*size/kh, width*size/kw]``, computed from the cells without drawing.
+
+        Equal in value to :func:`flatplay.scorers.preprocess.block_sums` of :meth:`render` (the
+        cells are the pixels: with ``kh = kw = size`` it is one sum per cell, what a flatnet on the
+        28 x 28 grid reads, :meth:`flatplay.scorers.flatnet.FlatnetScorer.state_logits`). Blocks
+        and cells need not align: both are tiled by ``gcd(size, k)``-pixel sub-blocks whose sprite
+        coverage is counted once. The image sides must be multiples of ``kh`` and ``kw``.
+        """
+        p = self.params
+        img_h, img_w = self.image_shape[:2]
+        for name, k, side in (("kh", kh, img_h), ("kw", kw, img_w)):
+            if not (isinstance(k, (int, np.integer)) and k >= 1 and side % k == 0):
+                _fail(f"block_sums: {name} must be a positive divisor of the image side {side}, got {k!r}")
+        states = np.asarray(states, dtype=np.float64)
+        batch = states.shape[:-1]
+        cells = self.cells(states).reshape(-1, self.n, 2)
+        if not _inside(cells, p.width, p.height).all():
+            _fail(f"cells to render must lie inside the {p.width}x{p.height} grid")
+        s, bg = p.size, (255 if p.invert else 0)
+        gh, gw = math.gcd(s, int(kh)), math.gcd(s, int(kw))  # sub-blocks tiling both cells and blocks
+        qh, qw = s // gh, s // gw  # sub-blocks per cell side
+        area = gh * gw
+        covered = self._sprite.reshape(qh, gh, qw, gw).sum(axis=(1, 3), dtype=np.int64)  # [qh, qw]
+        fine = np.full((len(cells), p.height, qh, p.width, qw), 3 * area * bg, dtype=np.int64)
+        b = np.repeat(np.arange(len(cells)), self.n)
+        x, y = cells[..., 0].ravel(), cells[..., 1].ravel()
+        values = self.values(states)
+        if values is None:
+            fine[b, y, :, x, :] = 3 * (covered * (255 - bg) + (area - covered) * bg)
+        else:  # the grey levels exactly as render_cells draws them
+            level = np.rint(255.0 * np.clip(values.reshape(-1), 0, 1)).astype(np.int64)
+            level = (255 - level) if p.invert else level
+            fine[b, y, :, x, :] = 3 * (covered[None] * level[:, None, None] + (area - covered)[None] * bg)
+        ph, pw = int(kh) // gh, int(kw) // gw  # sub-blocks per block side
+        out = fine.reshape(len(cells), p.height * qh // ph, ph, p.width * qw // pw, pw).sum(axis=(2, 4))
+        return out.reshape(batch + out.shape[1:])
 
     def entities(self, states: np.ndarray, kind: str | None = None) -> np.ndarray:
         """Cells ``[..., n, 2]`` (float) as the RaIR entities (2.25)-(2.28)."""

@@ -18,6 +18,7 @@ from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
+from flatplay.envs import make_core
 from flatplay.errors import ConfigError
 
 
@@ -61,11 +62,18 @@ class Judge(abc.ABC):
 
     kind: ClassVar[str]  # "silhouette", "chamfer": the name calibration entries and reports use
 
-    def __init__(self, core: Any, threshold: float = math.nan):
+    def __init__(self, core: Any, threshold: float = math.nan, **options: Any):
         self.core = core
+        self.options = dict(options)  # the constructor's keyword options (rebuilt() passes them on)
         self.categories: list[str] = []
         self.threshold = float(threshold)
         self.calibration: dict[str, Any] | None = None
+
+    def rebuilt(self, core: Any) -> "Judge":
+        """The same judge (same options, same threshold) for another core."""
+        out = type(self)(core, self.threshold, **self.options)
+        out.calibration = self.calibration
+        return out
 
     @abc.abstractmethod
     def scores(self, states: np.ndarray) -> np.ndarray:
@@ -80,12 +88,19 @@ class Judge(abc.ABC):
         """The calibration key: env, judge kind and :meth:`settings`."""
         return {"env": self.core.name, "judge": self.kind, **self.settings()}
 
-    def calibrate_core(self) -> Any:
+    def calibration_core(self) -> Any:
         """The core whose true creations and reset distribution calibrate this judge: the env with
         only the parameters in :meth:`settings` (so the threshold depends on the key alone)."""
-        from flatplay.envs import make_core
-
         return make_core(self.core.name, **self.settings().get("env_params", {}))
+
+    def calibration_creations(self, core: Any, rng: np.random.Generator) -> tuple[np.ndarray, list[str]]:
+        """The true creations calibration scores (default: the env's held-out true creations)."""
+        return core.true_creations(rng, 1000, "heldout")
+
+    def damaged_creations(self, core: Any, states: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Damaged copies of true creations by kind (calibration reports how many are still
+        recognized; they do not move the threshold). Default: none."""
+        return {}
 
     def set_calibration(self, entry: dict[str, Any]) -> None:
         """Take the threshold (and the numbers that justify it) from a calibration entry."""
@@ -100,11 +115,18 @@ class Judge(abc.ABC):
         if states.ndim != 2 or states.shape[1] != self.core.state_dim:
             raise ConfigError(f"judge: states must be [N, {self.core.state_dim}] for {self.core.title}, "
                               f"got shape {states.shape}")
-        s = self.scores(states) if len(states) else np.zeros((0, len(self.categories)))
-        best = s.argmax(1) if len(states) else np.zeros(0, dtype=np.int64)
-        score = s[np.arange(len(s)), best]
+        if len(states):
+            best, score = self.best(states)
+        else:
+            best, score = np.zeros(0, dtype=np.int64), np.zeros(0)
         recognized = score >= self.threshold  # False while the threshold is nan
-        return Verdicts([self.categories[i] for i in best], score.astype(np.float64), recognized)
+        return Verdicts([self.categories[i] for i in best], np.asarray(score, dtype=np.float64), recognized)
+
+    def best(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(index [N], score [N])`` of each state's best category (default: the highest score)."""
+        s = self.scores(states)
+        best = s.argmax(1)
+        return best, s[np.arange(len(s)), best]
 
     def describe(self) -> dict[str, Any]:
         """The judge as plain JSON data (for summaries and reports)."""

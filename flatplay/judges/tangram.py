@@ -4,7 +4,7 @@ A creation is judged by its outline alone: the union of the drawn pieces as a bi
 their colours or which piece lies where, so a figure built with other pieces in the same outline
 counts. Its score for figure f is the intersection over union (IoU) of its mask with f's mask
 under the best rigid alignment: translation, rotation in steps of ``angle_step`` degrees (default
-7.5, never coarser than 15) and mirror.
+5, never coarser than 15) and mirror.
 
 How (batched, no per-pair drawing):
 
@@ -29,6 +29,7 @@ import numpy as np
 
 from flatplay.envs import geometry as geo
 from flatplay.errors import ConfigError
+from flatplay.figures import figure_names, figure_poses
 from flatplay.judges.base import Judge
 
 FRACTION_BITS = 4  # sub-pixel vertex precision of the rasteriser (1/16 px)
@@ -86,10 +87,39 @@ def rigid_state(state: np.ndarray, angle: float, shift: Sequence[float] = (0.0, 
     return out
 
 
+def random_placement(core: Any, state: np.ndarray, rng: np.random.Generator, max_shift: float = 0.2,
+                     tries: int = 100) -> np.ndarray:
+    """``state`` as one rigid body at a random angle, mirrored with probability 1/2 and shifted by
+    up to ``max_shift`` canvas units, redrawn until every piece lies in the canvas (the last try
+    without the shift, which keeps a centred figure inside)."""
+    for attempt in range(tries):
+        shift = rng.uniform(-max_shift, max_shift, 2) if attempt < tries - 1 else np.zeros(2)
+        out = rigid_state(state, float(rng.uniform(0.0, 2.0)), shift, bool(rng.integers(2)))
+        if bool(geo.inside_box(core.vertices(out), (0.0, 0.0, 1.0, 1.0)).all()):
+            return out
+    return out
+
+
+def move_piece(state: np.ndarray, piece: int, rng: np.random.Generator, tries: int = 1000) -> np.ndarray:
+    """A Tangram ``state [30]`` with ``piece`` moved to a random place in the canvas that overlaps no
+    other piece and is at least two piece radii from where it was (unchanged if none is found)."""
+    poses = np.array(state[:28], dtype=np.float64).reshape(7, 4)
+    others = geo.transform(np.delete(geo.BASE_SHAPES, piece, 0), np.delete(poses, piece, 0))
+    reach = 2 * float(np.linalg.norm(geo.BASE_SHAPES[piece], axis=-1).max())
+    for _ in range(tries):
+        cand = poses[piece].copy()
+        cand[:2] = rng.uniform(0.0, 1.0, 2)
+        verts = geo.transform(geo.BASE_SHAPES[piece], cand)
+        if np.linalg.norm(cand[:2] - poses[piece, :2]) > reach and geo.inside_box(verts, (0.0, 0.0, 1.0, 1.0)).all() \
+                and not geo.overlaps(verts[None], others).any():
+            out = np.array(state, dtype=np.float64)
+            out[piece * 4:piece * 4 + 2] = cand[:2]
+            return out
+    return np.array(state, dtype=np.float64)
+
+
 def library_digest(names: Sequence[str]) -> str:
     """A short digest of the figures' poses: a calibration stays valid only for the same library."""
-    from flatplay.figures import figure_poses
-
     data = json.dumps({n: np.round(figure_poses(n), 9).tolist() for n in names}, sort_keys=True)
     return hashlib.sha1(data.encode()).hexdigest()[:12]
 
@@ -107,11 +137,11 @@ class SilhouetteJudge(Judge):
     kind = "silhouette"
 
     def __init__(self, core: Any, threshold: float = math.nan, *, figures: Sequence[str] | None = None,
-                 px_per_unit: int = 96, angle_step: float = 7.5, max_shift: int = 2, refine: int = 3,
+                 px_per_unit: int = 96, angle_step: float = 5.0, max_shift: int = 2, refine: int = 3,
                  chunk: int = 64):
-        from flatplay.figures import figure_names, figure_poses
-
-        super().__init__(core, threshold)
+        super().__init__(core, threshold, figures=None if figures is None else list(figures),
+                         px_per_unit=px_per_unit, angle_step=angle_step, max_shift=max_shift, refine=refine,
+                         chunk=chunk)
         names = list(figure_names() if figures is None else figures)
         if not names:
             _fail("figures must name at least one figure of the library")
@@ -138,6 +168,24 @@ class SilhouetteJudge(Judge):
         return {"figures": list(self.categories), "library": library_digest(self.categories),
                 "px_per_unit": self.px_per_unit, "angle_step": self.angle_step,
                 "max_shift": self.max_shift, "refine": self.refine, "env_params": env}
+
+    def calibration_creations(self, core: Any, rng: np.random.Generator,
+                              per_figure: int = 20) -> tuple[np.ndarray, list[str]]:
+        """Every figure ``per_figure`` times, each turned by a uniform angle, mirrored with
+        probability 1/2 and shifted (redrawn until it lies in the canvas): the judge claims to be
+        blind to all three, so it is calibrated on them."""
+        states, labels = [], []
+        for name in self.categories:
+            base = core.creation_state(name)
+            for _ in range(per_figure):
+                states.append(random_placement(core, base, rng))
+                labels.append(name)
+        return np.stack(states), labels
+
+    def damaged_creations(self, core: Any, states: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """"moved <piece>": the creations with that piece moved to a random free place, for the
+        smallest and the largest piece (1/16 and 1/4 of the area)."""
+        return {f"moved {geo.PIECE_NAMES[p]}": np.stack([move_piece(s, p, rng) for s in states]) for p in (3, 0)}
 
     # --- the figure masks --------------------------------------------------------------------------
     def _build(self, figure_vertices: list[np.ndarray]) -> None:

@@ -26,6 +26,12 @@ Two kinds of scorer (see :mod:`flatplay.scorers.base`):
   then runs over the subset). Prompts, baselines, ``alpha_l``/``beta_i`` and redundant labels do not
   apply and are refused.
 
+States instead of images (issue 15): :meth:`SemanticsReward.bind` tells the term which env core
+it scores; a classifier whose scorer can read its input from that core's states
+(``scorer.state_logits(core)``, a flatnet on the ShapeGridWorld grid: the cells are the pixels)
+then needs no images (``needs_images`` is False) and ``evaluate(states, None)`` gives bit for bit
+what the renders of the states would give. CLIP and the shear image operation keep rendering.
+
 Temperature: ``tau=None`` means 0.01 for embedding scorers (CLIP's learned logit scale 100; Section
 3.4.3) and 1.0 for classifiers (their logits were trained at temperature 1); ``tau="model"`` means
 ``1 / scorer.logit_scale``.
@@ -158,7 +164,6 @@ class SemanticsReward:
     """
 
     name = "semantics"
-    needs_images = True
 
     def __init__(
         self,
@@ -200,6 +205,7 @@ class SemanticsReward:
         self.redundant_labels = int(redundant_labels)
         self.tau = self._resolve_tau(tau)
         self._image_baseline_embedding: np.ndarray | None = None
+        self._state_logits: Any = None  # states -> logits, set by bind() when the scorer reads states
 
         if self.embedding:
             self._init_embedding(categories, prefix, suffix, post_suffix, baseline, baseline_mode,
@@ -269,6 +275,30 @@ class SemanticsReward:
         if self._fixed_image_baseline and self.beta_i > 0:
             self._image_baseline_embedding = self._embed(load_image(image_baseline)[None])[0]
 
+    # --- the env it scores ------------------------------------------------------------------------
+    def bind(self, core: Any) -> None:
+        """Score states of ``core`` (called once by :class:`flatplay.rewards.total.TotalReward`).
+
+        A classifier whose scorer offers ``state_logits(core)`` (a function ``states -> logits``
+        equal to ``logits(core.render(states))`` that draws nothing) then scores states directly
+        and :attr:`needs_images` turns False; CLIP scorers and ``image_operation`` keep images."""
+        self._state_logits = None
+        if self.embedding or self.image_operation is not None:
+            return
+        make = getattr(self.scorer, "state_logits", None)
+        self._state_logits = make(core) if callable(make) else None
+
+    @property
+    def chunk_size(self) -> int | None:
+        """Images per call that keep the scorer's device busy (the scorer's ``chunk_size``, else its
+        ``batch_size``): :class:`~flatplay.rewards.total.TotalReward` renders in chunks of it."""
+        return getattr(self.scorer, "chunk_size", None) or getattr(self.scorer, "batch_size", None)
+
+    @property
+    def needs_images(self) -> bool:
+        """Whether :meth:`evaluate` needs the renders (False once :meth:`bind` found a state path)."""
+        return self._state_logits is None
+
     # --- episode ---------------------------------------------------------------------------------
     def reset(self, initial_state: np.ndarray | None = None, initial_image: np.ndarray | None = None) -> None:
         """Start an episode: with ``beta_i > 0`` and no fixed ``image_baseline``, the initial
@@ -302,18 +332,24 @@ class SemanticsReward:
             emb = (1.0 - self.beta_i) * emb - self.beta_i * self._image_baseline_embedding
         return cosine_similarity(emb, self._text)
 
-    def evaluate(self, states: np.ndarray | None, images: np.ndarray) -> dict[str, np.ndarray]:
-        """Reward and diagnostics for ``images uint8 [N, h, w, 3]`` (``states`` are not used)."""
+    def evaluate(self, states: np.ndarray | None, images: np.ndarray | None) -> dict[str, np.ndarray]:
+        """Reward and diagnostics for ``images uint8 [N, h, w, 3]``; ``images=None`` scores
+        ``states [N, D]`` directly (only after :meth:`bind` found a state path; the states are
+        otherwise not used)."""
         n_c = len(self.categories)
-        if np.asarray(images).shape[:1] == (0,):
+        if images is None:
+            check(self._state_logits is not None and states is not None,
+                  "semantics: evaluate needs images, or states after bind(core) with a scorer that reads "
+                  "that core's states", FlatplayError)
+        if np.asarray(states if images is None else images).shape[:1] == (0,):
             return {"reward": np.zeros(0), "probs": np.zeros((0, n_c)), "entropy": np.zeros(0),
                     "top_class": np.zeros(0, dtype=np.int64), "top_prob": np.zeros(0),
                     "logits": np.zeros((0, n_c + self.redundant_labels))}
         if self.embedding:
             logits = self.similarities(images)
         else:
-            raw = np.asarray(self.scorer.logits(self._prepare(images)), dtype=np.float64)
-            logits = raw[:, self._class_index]
+            raw = self._state_logits(states) if images is None else self.scorer.logits(self._prepare(images))
+            logits = np.asarray(raw, dtype=np.float64)[:, self._class_index]
         probs = np.exp(log_softmax(logits, self.tau))  # (2.23)
         if self.redundant_labels:
             redundant_mass = probs[:, n_c:].sum(axis=1, keepdims=True)
@@ -323,7 +359,7 @@ class SemanticsReward:
         return {"reward": -h, "probs": probs, "entropy": h, "top_class": top,
                 "top_prob": probs[np.arange(len(top)), top], "logits": logits}
 
-    def __call__(self, states: np.ndarray | None, images: np.ndarray) -> np.ndarray:
+    def __call__(self, states: np.ndarray | None, images: np.ndarray | None) -> np.ndarray:
         """``-H`` (2.5)/(2.24), float64 ``[N]``."""
         return self.evaluate(states, images)["reward"]
 

@@ -10,7 +10,13 @@ and for the per-step record of the real state:
 * identical states (by ``core.key``: rejected moves, repeated cells) are scored once
   (:func:`flatplay.envs.core.unique_states`), and with ``cache`` a state scored before is not
   scored again (:meth:`TotalReward.parts`);
-* only states that must be scored are rendered, and only if some term needs images;
+* only states that must be scored are rendered, and only if some term needs images; a term with
+  ``bind(core)`` is told the core first, so it can score states directly where its model reads
+  them without a render (a flatnet on the ShapeGridWorld grid, :meth:`SemanticsReward.bind`);
+* with ``overlap`` the renders are drawn in chunks by one worker thread while the terms score the
+  chunk before (:meth:`TotalReward._image_outputs`): the model (a GPU, or torch's own threads on a
+  CPU) works while the next chunk is drawn; the chunks are multiples of the scorer's batch, so
+  every model call sees the batches it would see without overlap;
 * :meth:`TotalReward.evaluate` gives the same sum with every term's diagnostics, through the same
   scoring code (:meth:`TotalReward.score`).
 
@@ -26,6 +32,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
@@ -78,9 +85,16 @@ class TotalReward:
       entry per term.
     * :meth:`total` ``(states, t) -> [N]``: (2.29) at env step ``t`` (what the planner's cost negates).
     * :meth:`evaluate` ``(states, t)``: the same sum with the parts, weights and diagnostics.
+
+    ``overlap`` (default True): draw the renders of chunk k+1 in a worker thread while the
+    image terms score chunk k; ``chunk``: states per chunk (default: the largest ``chunk_size``
+    the image terms ask for, e.g. the scorer's batch, :attr:`SemanticsReward.chunk_size`, else
+    256). ``timings["render"]`` counts the seconds the scoring waited for renders; the seconds
+    drawn while a term was scoring are in ``render_hidden``.
     """
 
-    def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False):
+    def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False, *,
+                 overlap: bool = True, chunk: int | None = None):
         check(isinstance(terms, Mapping) and len(terms) > 0,
               "reward: terms must be a non-empty mapping {name: Weighted(term, weight, schedule)}")
         for name, entry in terms.items():
@@ -89,11 +103,21 @@ class TotalReward:
             check(callable(entry.term), f"reward: term {name!r} is not callable")
             if entry.schedule is None:
                 _check_weight(name, entry.weight)
+        check(chunk is None or (isinstance(chunk, int) and chunk >= 1),
+              f"reward: chunk must be a positive number of states, got {chunk!r}")
         self.core = core
         self.weighted: dict[str, Weighted] = dict(terms)
         self.names = list(terms)
         self.terms: dict[str, Any] = {name: w.term for name, w in terms.items()}
-        self.needs_images = any(getattr(t, "needs_images", False) for t in self.terms.values())
+        for term in self.terms.values():
+            if callable(getattr(term, "bind", None)):
+                term.bind(core)
+        self.image_terms = [name for name in self.names if getattr(self.terms[name], "needs_images", False)]
+        self.needs_images = bool(self.image_terms)
+        asked = [getattr(self.terms[name], "chunk_size", None) for name in self.image_terms]
+        self.chunk = chunk or max([int(c) for c in asked if c], default=256)
+        self.overlap = bool(overlap) and self.needs_images
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="flatplay-render") if self.overlap else None
         self.cache_enabled = bool(cache)
         self.cache: dict[bytes, np.ndarray] = {}
         self.reset_counters()
@@ -112,31 +136,59 @@ class TotalReward:
         self.n_evaluations = 0
         self.n_unique = 0
         self.timings = {"render": 0.0, **{name: 0.0 for name in self.names}}
+        self.render_hidden = 0.0
 
     def weights_at(self, t: int) -> np.ndarray:
         """``[K]``: every term's ``lambda`` at env step ``t``."""
         return np.array([self.weighted[name].at(t) for name in self.names])
 
     # scoring ---------------------------------------------------------------------------------------
+    def _evaluate(self, name: str, states: np.ndarray, images: np.ndarray | None) -> dict[str, Any]:
+        term = self.terms[name]
+        t0 = time.perf_counter()
+        out = term.evaluate(states, images) if hasattr(term, "evaluate") else {"reward": term(states, images)}
+        self.timings[name] += time.perf_counter() - t0
+        return out
+
+    def _render(self, states: np.ndarray) -> tuple[np.ndarray, float]:
+        t0 = time.perf_counter()
+        images = self.core.render(states)
+        return images, time.perf_counter() - t0
+
+    def _image_outputs(self, states: np.ndarray) -> dict[str, dict[str, Any]]:
+        """Render and score ``states`` for the terms that need images. With ``overlap`` and more
+        than one chunk, chunk k+1 is drawn by the worker thread while the terms score chunk k;
+        the outputs are concatenated chunk by chunk (every value of an ``evaluate`` output must
+        then be per state: an array or a list of length ``len(chunk)``)."""
+        n = len(states)
+        if not self.overlap or n <= self.chunk:
+            images, seconds = self._render(states)
+            self.timings["render"] += seconds
+            return {name: self._evaluate(name, states, images) for name in self.image_terms}
+        bounds = [(a, min(a + self.chunk, n)) for a in range(0, n, self.chunk)]
+        pending = self._pool.submit(self._render, states[bounds[0][0]:bounds[0][1]])
+        parts: dict[str, list[dict[str, Any]]] = {name: [] for name in self.image_terms}
+        for k, (a, b) in enumerate(bounds):
+            t0 = time.perf_counter()
+            images, seconds = pending.result()
+            waited = time.perf_counter() - t0
+            self.timings["render"] += waited
+            self.render_hidden += max(seconds - waited, 0.0)
+            if k + 1 < len(bounds):
+                pending = self._pool.submit(self._render, states[bounds[k + 1][0]:bounds[k + 1][1]])
+            for name in self.image_terms:
+                parts[name].append(self._evaluate(name, states[a:b], images))
+        return {name: _concat(name, chunks) for name, chunks in parts.items()}
+
     def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:
         """Render (if needed) and score every given state: ``([N, K], {name: evaluate output})``."""
-        images = None
-        if self.needs_images:
-            t0 = time.perf_counter()
-            images = self.core.render(states)
-            self.timings["render"] += time.perf_counter() - t0
-        cols, outs = [], {}
+        outs = self._image_outputs(states) if self.needs_images else {}
+        cols = []
         for name in self.names:
-            term = self.terms[name]
-            given = images if getattr(term, "needs_images", False) else None
-            t0 = time.perf_counter()
-            if hasattr(term, "evaluate"):
-                outs[name] = term.evaluate(states, given)
-            else:
-                outs[name] = {"reward": term(states, given)}
-            self.timings[name] += time.perf_counter() - t0
+            if name not in outs:
+                outs[name] = self._evaluate(name, states, None)
             cols.append(np.asarray(outs[name]["reward"], dtype=np.float64).reshape(len(states)))
-        return (np.stack(cols, axis=-1) if cols else np.zeros((len(states), 0))), outs
+        return (np.stack(cols, axis=-1) if cols else np.zeros((len(states), 0))), {n: outs[n] for n in self.names}
 
     def score(self, states: np.ndarray) -> np.ndarray:
         """Unweighted term values of every given state, no dedupe, no cache: ``[N, K]``."""
@@ -200,8 +252,31 @@ class TotalReward:
         return {"cache_keys": np.array(keys, dtype=f"S{max(len(k) for k in keys)}"),
                 "cache_values": np.stack([self.cache[k] for k in keys])}
 
+    def close(self) -> None:
+        """Stop the render worker (it also ends with the process)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+            self.overlap = False
+
     def load_cache(self, keys: np.ndarray, values: np.ndarray) -> None:
         """Restore cache entries saved by :meth:`cache_arrays`."""
         width = len(self.core.key(np.zeros((1, self.core.state_dim)))[0].tobytes())
         # numpy "S" strings drop trailing NUL bytes; pad back to the key width
         self.cache = {bytes(k).ljust(width, b"\0"): np.asarray(v, dtype=np.float64) for k, v in zip(keys, values)}
+
+
+def _concat(name: str, chunks: list[dict[str, Any]]) -> dict[str, Any]:
+    """One ``evaluate`` output from the outputs of consecutive chunks (arrays along axis 0, lists
+    joined)."""
+    out: dict[str, Any] = {}
+    for key in chunks[0]:
+        values = [c[key] for c in chunks]
+        if all(isinstance(v, np.ndarray) and v.ndim >= 1 for v in values):
+            out[key] = np.concatenate(values)
+        elif all(isinstance(v, list) for v in values):
+            out[key] = [x for v in values for x in v]
+        else:
+            raise FlatplayError(f"reward: term {name!r} returned {key!r} that is not one value per state, so its "
+                                "images cannot be scored in chunks; pass overlap=False to TotalReward")
+    return out

@@ -76,7 +76,10 @@ def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batc
         return row.from_spec(rest, options)
     path = Path(spec)
     if path.suffix in CHECKPOINT_SUFFIXES or path.exists():
-        if not path.is_file():
+        if path.is_dir():
+            raise FlatplayError(f"scorer: {spec} is a folder, not a checkpoint file (an open_clip folder is "
+                                "openclip:local-dir:PATH)")
+        if not path.exists():
             raise FlatplayError(f"scorer: checkpoint file {spec} does not exist")
         return _from_checkpoint(path, options)
     prefixes = ", ".join(f"{p}:..." for p in spec_prefixes())

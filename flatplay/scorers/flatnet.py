@@ -27,9 +27,10 @@ import torch
 from torch import nn
 
 from flatplay.errors import ConfigError, FlatplayError
-from flatplay.scorers.checkpoint import check_normalization
+from flatplay.scorers.checkpoint import check_normalization, check_weights_fit
+from flatplay.scorers.device import Runner, resolve_batch_size
 from flatplay.scorers.kinds import LoadOptions, torch_dtype
-from flatplay.scorers.preprocess import to_flatnet_tensor
+from flatplay.scorers.preprocess import flatnet_input_from_sums, to_flatnet_tensor
 
 
 def _flat_features(features: nn.Module, input_size: int) -> int:
@@ -83,14 +84,22 @@ def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str,
                             options: LoadOptions) -> "FlatnetScorer":
     """The ``flatnet`` row's loader: the network of ``meta["architecture"]`` with these weights."""
     arch = meta["architecture"]
-    net = build_flatnet(str(arch["arch"]), int(arch["num_classes"]), int(arch["input_size"]))
+    if arch["arch"] not in ARCHS:
+        raise FlatplayError(f"checkpoint {options.source}: metadata architecture.arch must be one of {list(ARCHS)}, "
+                            f"got {str(arch['arch'])[:60]!r}")
+    what = f"checkpoint {options.source}: its weights do not fit the {arch['arch']!r} flatnet in its metadata"
+    try:
+        build = partial(build_flatnet, arch["arch"], arch["num_classes"], arch["input_size"])
+        check_weights_fit(build, state_dict, what)  # on the meta device: nothing allocated before the check
+    except ConfigError as e:
+        raise FlatplayError(f"checkpoint {options.source}: metadata {e}") from None
+    net = build()
     try:
         net.load_state_dict(state_dict, strict=True)
     except RuntimeError as e:
-        raise FlatplayError(f"checkpoint {options.source}: its weights do not fit the {arch['arch']!r} flatnet in "
-                            f"its metadata ({str(e).splitlines()[0][:160]})") from None
+        raise FlatplayError(f"{what} ({str(e).splitlines()[0][:160]})") from None
     return FlatnetScorer(net, meta, device=options.device, precision=options.precision,
-                         batch_size=options.batch_size)
+                         batch_size=options.batch_size, compile=getattr(options, "compile", False))
 
 
 class FlatnetScorer:
@@ -98,11 +107,18 @@ class FlatnetScorer:
 
     ``logits`` takes renders ``uint8 [N, h, w, 3]`` of any size (grey-averaged and area-resized to
     ``input_size``, see :func:`~flatplay.scorers.preprocess.to_flatnet_tensor`) and runs them in
-    chunks of ``batch_size`` through the network in the channels-last memory format.
+    chunks of ``batch_size`` through the network in the channels-last memory format
+    (:class:`~flatplay.scorers.device.Runner`: pinned non-blocking copies and autocast on CUDA).
+
+    ``state_logits(core)`` is the fast path of free play on a grid (issue 15): when ``core`` can
+    sum its own render over the blocks this network's input averages (``core.block_sums``, e.g.
+    ShapeGridWorld, where a cell is one input pixel), states go to the network without any image
+    being drawn, and the logits equal ``logits(core.render(states))`` bit for bit (the same integer
+    block sums, the same float64 normalisation, the same chunks).
     """
 
     def __init__(self, net: nn.Module, meta: dict[str, Any], *, device: str = "cpu", precision: str = "fp32",
-                 batch_size: int = 256):
+                 batch_size: int | str = 256, compile: bool = False):
         arch = meta["architecture"]
         self.meta = meta
         self.categories: list[str] = list(meta["categories"])
@@ -110,23 +126,47 @@ class FlatnetScorer:
         self.input_size = (size, size)
         self.device = torch.device(device)
         self.dtype = torch_dtype(precision)
-        self.batch_size = int(batch_size)
         self.mean, self.std = check_normalization(meta, 1)
+        for module in net.modules():  # in-place ReLUs: the same values, half the memory traffic
+            if isinstance(module, nn.ReLU):
+                module.inplace = True
         # channels_last: oneDNN's NHWC convolutions are 2-4x faster on a CPU for these small nets
         # (same results within float32 rounding, tests/test_scorers.py)
         self.net = net.to(self.device, self.dtype).eval().to(memory_format=torch.channels_last)
+        self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
+        self.runner = Runner(self.net, self.device, self.dtype, self.batch_size, compile=compile)
 
-    @torch.inference_mode()
+    def _probe(self, n: int) -> None:
+        x = torch.zeros((n, 1) + self.input_size)
+        Runner(self.net, self.device, self.dtype, n).run(lambda chunk: chunk, x, n, (len(self.categories),))
+
+    def _images_input(self, images: np.ndarray) -> torch.Tensor:
+        return to_flatnet_tensor(images, self.input_size, self.mean, self.std, self.device)
+
     def logits(self, images: np.ndarray) -> np.ndarray:
         """``uint8 [N, h, w, 3]`` -> ``float32 [N, C]``."""
         images = np.asarray(images)
-        out = []
-        for start in range(0, len(images), self.batch_size):
-            x = to_flatnet_tensor(images[start:start + self.batch_size], self.input_size, self.mean, self.std,
-                                  self.device)
-            x = x.to(self.dtype).contiguous(memory_format=torch.channels_last)
-            out.append(self.net(x).float().cpu().numpy())
-        return np.concatenate(out) if out else np.zeros((0, len(self.categories)), np.float32)
+        return self.runner.run(self._images_input, images, len(images), (len(self.categories),))
+
+    def state_logits(self, core: Any) -> Callable[[np.ndarray], np.ndarray] | None:
+        """``states [N, D] -> float32 [N, C]`` for states of ``core``, equal to
+        ``logits(core.render(states))`` bit for bit but drawing nothing; None when ``core`` cannot
+        give the block sums of its render (no ``block_sums``) or its image is not an integer
+        multiple of ``input_size`` (then the render path resizes with OpenCV)."""
+        if not callable(getattr(core, "block_sums", None)):
+            return None
+        (h, w), (oh, ow) = core.image_shape[:2], self.input_size
+        if h % oh or w % ow:
+            return None
+        kh, kw = h // oh, w // ow
+
+        def prepare(states: np.ndarray) -> torch.Tensor:
+            return flatnet_input_from_sums(core.block_sums(states, kh, kw), kh, kw, self.mean, self.std)
+
+        def state_logits(states: np.ndarray) -> np.ndarray:
+            states = np.asarray(states, dtype=np.float64)
+            return self.runner.run(prepare, states, len(states), (len(self.categories),))
+        return state_logits
 
     def __repr__(self) -> str:
         a = self.meta["architecture"]

@@ -15,7 +15,12 @@ A kind is one row, added with :func:`register_kind` (docs/INTERFACES.md "How to 
   on the CPU) and its validated metadata;
 * ``prompts=False`` marks a classifier with fixed classes: :func:`flatplay.scorers.load_scorer`
   then refuses ``prefix``/``suffix`` and ``categories`` other than the checkpoint's own before the
-  loader runs, so a loader only honours ``device``, ``precision`` and ``batch_size``.
+  loader runs, so a loader only honours ``device``, ``precision`` and ``batch_size``;
+* ``limits`` bounds the sizes in ``"architecture"`` (``{"input_size": (6, 512)}``; a dotted key
+  reaches into nested settings, ``"model_cfg.vision_cfg.width"``): every read checks them before a
+  loader builds a network, so a file claiming an absurd size is refused with one line naming the key
+  and the limit instead of allocating what it claims. A required key must be within its limits; an
+  optional nested key only when present (a list of integers, e.g. ResNet layers, element by element).
 
 The two kinds that ship (``flatnet``, ``openclip``) are registered at the bottom of this module
 with the same call. :data:`PRECISIONS` is the one map of precision names to torch dtypes.
@@ -59,6 +64,7 @@ class ScorerKind:
     from_checkpoint: Callable[[dict[str, Any], dict[str, Any], LoadOptions], Any] | None = None
     from_spec: Callable[[str, LoadOptions], Any] | None = None
     prompts: bool = False
+    limits: tuple[tuple[str, int, int], ...] = ()  # (dotted architecture key, lowest, highest)
 
 
 _TABLE: dict[str, ScorerKind] = {}
@@ -67,7 +73,7 @@ _TABLE: dict[str, ScorerKind] = {}
 def register_kind(name: str, *, architecture: tuple[str, ...] | list[str],
                   from_checkpoint: Callable[[dict[str, Any], dict[str, Any], LoadOptions], Any] | None = None,
                   from_spec: Callable[[str, LoadOptions], Any] | None = None,
-                  prompts: bool = False) -> ScorerKind:
+                  prompts: bool = False, limits: dict[str, tuple[int, int]] | None = None) -> ScorerKind:
     """Add the scorer kind ``name`` to the table; returns its row.
 
     Registering the same row again is a no-op; a different row under a taken name is refused.
@@ -83,7 +89,15 @@ def register_kind(name: str, *, architecture: tuple[str, ...] | list[str],
     for what, fn in (("from_checkpoint", from_checkpoint), ("from_spec", from_spec)):
         if fn is not None and not callable(fn):
             raise ConfigError(f"register_kind: {what} of kind {name!r} must be callable, got {fn!r}")
-    row = ScorerKind(name, tuple(architecture), from_checkpoint, from_spec, bool(prompts))
+    bounds = []
+    for key, pair in (limits or {}).items():
+        ok = isinstance(key, str) and isinstance(pair, (tuple, list)) and len(pair) == 2 and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in pair) and pair[0] <= pair[1]
+        if not ok:
+            raise ConfigError(f"register_kind: limits of kind {name!r} must map keys to (lowest, highest) integers, "
+                              f"got {key!r}: {pair!r}")
+        bounds.append((key, int(pair[0]), int(pair[1])))
+    row = ScorerKind(name, tuple(architecture), from_checkpoint, from_spec, bool(prompts), tuple(bounds))
     if name in _TABLE and _TABLE[name] != row:
         raise ConfigError(f"register_kind: a different scorer kind {name!r} is already registered")
     _TABLE[name] = row
@@ -113,6 +127,27 @@ def spec_kind(spec: str) -> tuple[ScorerKind, str] | None:
 def spec_prefixes() -> list[str]:
     """Kinds that read ``NAME:REST`` specs."""
     return [k.name for k in _TABLE.values() if k.from_spec is not None]
+
+
+def check_limits(row: ScorerKind, architecture: dict[str, Any], source: str) -> None:
+    """Refuse a size in ``architecture`` outside the limits of ``row`` (one line: the key and the limit)."""
+    for key, low, high in row.limits:
+        value: Any = architecture
+        for part in key.split("."):
+            value = value.get(part) if isinstance(value, dict) else None
+        required = key in row.architecture
+        if value is None and not required:
+            continue
+        values = value if isinstance(value, list) and not required else [value]
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
+                raise FlatplayError(f"{source}: metadata architecture.{key} is {_short(value)}; {row.name} scorers "
+                                    f"take {'integers' if values is value else 'an integer'} in [{low}, {high}]")
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def check_precision(precision: str) -> str:
@@ -150,6 +185,18 @@ def _openclip_spec(rest: str, options: LoadOptions):
     return openclip_from_spec(rest, options)
 
 
-register_kind("flatnet", architecture=("arch", "input_size", "num_classes"), from_checkpoint=_flatnet_checkpoint)
+# Size limits: far above any model of the thesis (flatnet inputs 28-58 px; CLIP up to ViT-bigG), far
+# below what would exhaust a machine's memory. (The loaders also build each network on torch's meta
+# device first and compare it with the file's weights, so no network is larger than its file.)
+FLATNET_LIMITS = {"input_size": (1, 512), "num_classes": (2, 100_000)}
+OPENCLIP_LIMITS = {
+    "model_cfg.embed_dim": (1, 16_384),
+    **{f"model_cfg.vision_cfg.{k}": v for k, v in {"image_size": (1, 2048), "layers": (1, 256), "width": (1, 16_384),
+                                                  "head_width": (1, 4096), "patch_size": (1, 1024)}.items()},
+    **{f"model_cfg.text_cfg.{k}": v for k, v in {"context_length": (1, 8192), "vocab_size": (1, 1_000_000),
+                                                "width": (1, 16_384), "heads": (1, 1024), "layers": (1, 256)}.items()},
+}
+register_kind("flatnet", architecture=("arch", "input_size", "num_classes"), from_checkpoint=_flatnet_checkpoint,
+              limits=FLATNET_LIMITS)
 register_kind("openclip", architecture=("model_name", "model_cfg"), from_checkpoint=_openclip_checkpoint,
-              from_spec=_openclip_spec, prompts=True)
+              from_spec=_openclip_spec, prompts=True, limits=OPENCLIP_LIMITS)

@@ -29,6 +29,7 @@ import logging
 import os
 import pickle
 import tempfile
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,7 @@ import numpy as np
 import torch
 
 from flatplay.errors import ConfigError, FlatplayError
-from flatplay.scorers.checkpoint import scorer_metadata
+from flatplay.scorers.checkpoint import check_weights_fit, scorer_metadata
 from flatplay.scorers.kinds import LoadOptions, check_precision, torch_dtype
 from flatplay.scorers.preprocess import to_clip_tensor
 
@@ -190,7 +191,7 @@ def _create(model_name: str, *, pretrained: str | None, precision: str, device: 
     except pickle.UnpicklingError:
         raise FlatplayError(f"{what}: refused, the weights file holds objects other than tensors and plain "
                             "containers, so loading it could run code") from None
-    except (RuntimeError, ValueError, FileNotFoundError, KeyError) as e:
+    except (RuntimeError, ValueError, FileNotFoundError, KeyError, TypeError, AttributeError) as e:
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise FlatplayError(f"{what}: open_clip could not build the model ({msg[:200]})") from None
     finally:
@@ -296,25 +297,31 @@ def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str
     suffix = options.suffix or prompts.get("suffix", "")
     categories = list(meta["categories"]) if options.categories is None else options.categories
     what = f"checkpoint {source}"
+    if not isinstance(arch["model_name"], str) or not isinstance(arch["model_cfg"], (dict, type(None))):
+        raise FlatplayError(f"{what}: metadata architecture.model_name must be a string and model_cfg an object or null")
+    fit = f"{what}: its weights do not fit the {arch['model_name']} architecture in its metadata"
     if arch.get("model_cfg"):
         with tempfile.TemporaryDirectory(prefix="flatplay-clip-") as tmp:
             config = {"model_cfg": arch["model_cfg"]}
             if meta.get("normalization"):
                 config["preprocess_cfg"] = {k: meta["normalization"][k] for k in ("mean", "std")}
             Path(tmp, "open_clip_config.json").write_text(json.dumps(config))
-            net = _create(f"local-dir:{tmp}", pretrained=None, precision=precision, device=device, what=what)
+            build = partial(_create, f"local-dir:{tmp}", pretrained=None, precision=precision, what=what)
+            check_weights_fit(partial(build, device="meta"), state_dict, fit)  # nothing allocated before the check
+            net = build(device=device)
             tokenizer = _tokenizer(f"local-dir:{tmp}")
     else:
         if open_clip.get_model_config(arch["model_name"]) is None:
-            raise FlatplayError(f"{what}: unknown open_clip model {arch['model_name']!r} and no model_cfg")
+            raise FlatplayError(f"{what}: unknown open_clip model {arch['model_name'][:80]!r} and no model_cfg")
         force = {"force_preprocess_cfg": {k: meta["normalization"][k] for k in ("mean", "std")}} \
             if meta.get("normalization") else {}
-        net = _create(arch["model_name"], pretrained=None, precision=precision, device=device, what=what, **force)
+        build = partial(_create, arch["model_name"], pretrained=None, precision=precision, what=what, **force)
+        check_weights_fit(partial(build, device="meta"), state_dict, fit)
+        net = build(device=device)
         tokenizer = _tokenizer(arch["model_name"])
     try:
         net.load_state_dict(state_dict, strict=True)
     except RuntimeError as e:
-        raise FlatplayError(f"{what}: its weights do not fit the {arch['model_name']} architecture in its "
-                            f"metadata ({str(e).splitlines()[0][:160]})") from None
+        raise FlatplayError(f"{fit} ({str(e).splitlines()[0][:160]})") from None
     return OpenClipScorer(net, tokenizer, meta=meta, categories=categories, prefix=prefix, suffix=suffix,
                           device=device, precision=precision, batch_size=options.batch_size)

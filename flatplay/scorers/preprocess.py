@@ -108,14 +108,34 @@ def to_clip_tensor(images: np.ndarray, size: int | Sequence[int], mean: Sequence
     return torch.addcmul(bias.reshape(3), x.permute(0, 2, 3, 1).float(), scale.reshape(3)).permute(0, 3, 1, 2)
 
 
-def _cell_sums(images: np.ndarray, kh: int, kw: int) -> np.ndarray:
+def block_sums(images: np.ndarray, kh: int, kw: int) -> np.ndarray:
     """Integer sum over every ``kh x kw`` block and the 3 channels: ``uint8 [N, h, w, 3]`` ->
-    ``[N, h // kh, w // kw]`` (exact; uint16 when it cannot overflow, else uint32)."""
+    ``[N, h // kh, w // kw]`` (exact; :func:`block_sum_dtype`, uint16 when it cannot overflow, else
+    uint32). An env core that can compute these sums of its own render from states without drawing
+    (``core.block_sums(states, kh, kw)``, e.g. ShapeGridWorld) gives a flatnet its input directly
+    (:meth:`flatplay.scorers.flatnet.FlatnetScorer.state_logits`)."""
     n, h, w, c = images.shape
     oh, ow = h // kh, w // kw
-    dtype = np.uint16 if kh * kw * c * 255 <= np.iinfo(np.uint16).max else np.uint32
+    dtype = block_sum_dtype(kh, kw)
     rows = images.reshape(n * oh, kh, w * c).sum(axis=1, dtype=dtype)  # [N*oh, w*c]
     return rows.reshape(n, oh, ow, kw * c).sum(axis=-1, dtype=dtype)
+
+
+def block_sum_dtype(kh: int, kw: int) -> type:
+    """The integer type of :func:`block_sums` for ``kh x kw`` blocks of 3 uint8 channels."""
+    return np.uint16 if kh * kw * 3 * 255 <= np.iinfo(np.uint16).max else np.uint32
+
+
+def flatnet_input_from_sums(sums: np.ndarray, kh: int, kw: int, mean: Sequence[float],
+                            std: Sequence[float]) -> torch.Tensor:
+    """Block sums ``[N, S, S]`` of ``kh x kw`` blocks (:func:`block_sums`) -> the normalised grey
+    flatnet input ``float32 [N, 1, S, S]`` on the CPU: ``(block mean / 255 - mean) / std``, all in
+    float64 with one rounding at the end (so the same sums give the same input bit for bit, however
+    they were obtained)."""
+    _affine(mean, std, 1, torch.device("cpu"))  # validates mean/std
+    m, s = float(np.reshape(mean, -1)[0]), float(np.reshape(std, -1)[0])
+    out = (np.asarray(sums).astype(np.float64) / (3.0 * kh * kw * 255.0) - m) / s
+    return torch.from_numpy(out.astype(np.float32)).unsqueeze(1)
 
 
 def to_flatnet_tensor(images: np.ndarray, size: int | Sequence[int], mean: Sequence[float],
@@ -125,8 +145,9 @@ def to_flatnet_tensor(images: np.ndarray, size: int | Sequence[int], mean: Seque
     Grey is the mean of the three channels (as in image registration, Appendix A.1.1). The resize
     is an area average (OpenCV ``INTER_AREA``): when the render size is an integer multiple of
     ``size`` (e.g. 224 -> 28, one value per grid cell) it is the block mean, computed for CPU
-    output as one exact integer sum per block (about 15x faster than the float path, equal to it
-    within float32 rounding, see ``_to_flatnet_tensor_float``); with OpenCV otherwise.
+    output as one exact integer sum per block (:func:`block_sums`, about 15x faster than the float
+    path, equal to it within float32 rounding, see ``_to_flatnet_tensor_float``); with OpenCV
+    otherwise.
     """
     device = torch.device(device)
     out_h, out_w = _size2(size)
@@ -138,12 +159,7 @@ def to_flatnet_tensor(images: np.ndarray, size: int | Sequence[int], mean: Seque
         x = x.to(device).unsqueeze(1)
     elif device.type == "cpu":
         kh, kw = h // out_h, w // out_w
-        sums = _cell_sums(x.numpy(), kh, kw)
-        _affine(mean, std, 1, device)  # validates mean/std
-        m, s = float(np.reshape(mean, -1)[0]), float(np.reshape(std, -1)[0])
-        # all in float64, one rounding at the end: (block mean / 255 - mean) / std
-        out = (sums.astype(np.float64) / (3.0 * kh * kw * 255.0) - m) / s
-        return torch.from_numpy(out.astype(np.float32)).unsqueeze(1)
+        return flatnet_input_from_sums(block_sums(x.numpy(), kh, kw), kh, kw, mean, std)
     else:
         return _to_flatnet_tensor_float(x, out_h, out_w, mean, std, device)
     scale, bias = _affine(mean, std, 1, device)

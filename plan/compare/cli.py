@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional, Union
 
 from jsonargparse import ActionConfigFile, ArgumentError, ArgumentParser
 
@@ -42,6 +42,7 @@ from plan.compare.report import write_report
 from plan.compare.run import run_compare
 from plan.compare.samples import SampleSettings
 from plan.compare.statistics import Bootstrap
+from plan.tracking import WandbConfig, start_compare
 
 DEFAULT_ENV = "shapegrid"  # when neither the config nor any model names an environment
 
@@ -68,6 +69,9 @@ def build_parser():
     parser.add_argument("--table_md", type=Optional[str], default=None,
                         help="also write the results table (markdown) to this file")
     parser.add_argument("--out", type=str, required=True, help="output directory")
+    parser.add_argument("--wandb", type=Union[Literal["online", "offline", "disabled"], WandbConfig],
+                        default="disabled",
+                        help="log to wandb: a mode, or a plan.tracking section {mode, project, entity, group, tags}")
     return parser
 
 
@@ -93,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     entries = [e if isinstance(e, ModelEntry) else ModelEntry(**e) for e in init.models]
     entries += [ModelEntry(spec=s) for s in init.specs]
     check(len(entries) > 0, "compare: give at least one model (SPEC arguments or models: in --config)")
+    tracker = start_compare(init.wandb, init.out, {"models": [dataclasses.asdict(e) for e in entries],
+                                                   "seed": init.seed, "title": init.title})  # wandb refusals first
     models, scorers = load_models(entries, init.device, init.batch_size)
     env_name, env_params = env_from(init.env, scorers)
     core = make_core(env_name, **env_params)
@@ -102,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     doc["config"] = {"models": [dataclasses.asdict(e) for e in entries], "title": init.title}
     out = Path(init.out)
     write_report(doc, out, title=init.title, table_md=init.table_md)
+    if tracker is not None:
+        tracker.log_outputs(out)
+        tracker.close()
     print(f"flatplay compare: wrote {out / 'metrics.json'}, metrics.csv, report.md and plots")
     return 0
 

@@ -14,9 +14,12 @@ import math
 from pathlib import Path
 from typing import Any
 
+import imageio.v2 as imageio
 import numpy as np
+from PIL import Image
 
 from flatplay import atomic
+from flatplay.envs import make_core
 from flatplay.errors import FlatplayError
 
 MAX_FRAMES = 1024
@@ -54,8 +57,6 @@ def write_frames(path: Path, config: dict[str, Any], states: np.ndarray) -> dict
     "steps": [state index of each tile]}``. Raises :class:`FlatplayError` when the config's env
     cannot be built here (its message says why).
     """
-    from flatplay.envs import make_core
-
     env = config.get("env") or {}
     if not env.get("name"):
         raise FlatplayError("config.yaml has no env.name")
@@ -74,8 +75,6 @@ def write_frames(path: Path, config: dict[str, Any], states: np.ndarray) -> dict
             tile = _resize(img, tw, th)
             r, c = divmod(start + k, cols)
             sheet[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile[..., :3]
-    import imageio.v2 as imageio
-
     with atomic.atomic_path(path) as tmp:
         imageio.imwrite(tmp, sheet, format="PNG")
     return {"file": path.name, "cols": cols, "rows": rows, "tile": [tw, th], "native": [int(w), int(h)],
@@ -85,6 +84,4 @@ def write_frames(path: Path, config: dict[str, Any], states: np.ndarray) -> dict
 def _resize(img: np.ndarray, w: int, h: int) -> np.ndarray:
     if img.shape[1] == w and img.shape[0] == h:
         return img
-    from PIL import Image
-
     return np.asarray(Image.fromarray(img[..., :3]).resize((w, h), Image.BILINEAR))

@@ -109,8 +109,8 @@ def index_page(title: str, runs: list[dict[str, Any]], fields: list[dict[str, An
             '<input id="filter-value" type="search" autocomplete="off" '
             'placeholder="text, =7, &gt;0.5, &lt;=10, !=x" aria-describedby="filter-help"> '
             '<button type="button" id="filter-clear">Clear</button>'
-            '<span id="filter-help" class="help">text matches part of a value; =, !=, &lt;, &lt;=, &gt;, &gt;= '
-            'compare whole values (numbers as numbers)</span></div>'
+            '<span id="filter-help" class="help">text: part of a value; =, !=, &lt;, &lt;=, &gt;, &gt;=: '
+            'whole values</span></div>'
             '<p id="count" role="status" aria-live="polite"></p></section>')
         parts.append(f'<ul id="grid" class="grid">{"".join(card(r) for r in runs)}</ul>')
     data = {"fields": fields, "runs": [{"id": r["id"], "f": r["fields"]} for r in runs]}

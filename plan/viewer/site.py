@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from PIL import Image, UnidentifiedImageError
 
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError
@@ -34,6 +35,7 @@ from plan.viewer.frames import load_states, write_frames
 
 STATIC = Path(__file__).resolve().parent / "static"
 ASSETS = ("viewer.css", "grid.js", "run.js", "table.js")
+THUMB = 120  # grid thumbnail height in CSS pixels (viewer.css .thumbs)
 RUN_FILES = {"final": "final.png", "animation": "animation.gif", "rewards": "rewards.png"}
 
 
@@ -88,8 +90,6 @@ def _copy(src: Path, dst: Path) -> bool:
 
 
 def _image_size(path: Path) -> tuple[int, int] | None:
-    from PIL import Image, UnidentifiedImageError
-
     try:
         with Image.open(path) as im:
             return im.size
@@ -146,8 +146,8 @@ def _write_run_files(src: Path, d: Path, entry: dict[str, Any]) -> None:
     if entry.get("final"):
         size = _image_size(d / "final.png")
         if size:  # thumbnails keep their aspect ratio at a fixed height
-            entry["thumb"] = (int(round(96 * size[0] / max(size[1], 1))), 96)
-            entry["pixelated"] = size[1] < 96  # blocky when enlarged, smooth when shrunk
+            entry["thumb"] = (int(round(THUMB * size[0] / max(size[1], 1))), THUMB)
+            entry["pixelated"] = size[1] < THUMB  # blocky when enlarged, smooth when shrunk
     config = D.read_config(src / "config.yaml")
     text = yaml.safe_dump(D.sanitize(config), sort_keys=False) if config else ""
     entry["config_text"] = text or "(config.yaml could not be read)"

@@ -14,10 +14,22 @@
   var SIZE = 280;  // displayed frame height in CSS pixels
   var timer = null;
 
+  // numbers as the pages' Python side writes them ("%.4g"): 4 significant digits, no trailing zeros
+  function g4(v) {
+    if (!isFinite(v)) { return String(v); }
+    if (v === 0) { return "0"; }
+    var s = v.toPrecision(4), e = Math.floor(Math.log10(Math.abs(Number(s))));
+    if (e < -4 || e >= 4) {
+      var m = Number(s).toExponential(3).split("e"), x = parseInt(m[1], 10);
+      return m[0].replace(/\.?0+$/, "") + "e" + (x < 0 ? "-" : "+") + (Math.abs(x) < 10 ? "0" : "") + Math.abs(x);
+    }
+    return s.indexOf(".") >= 0 ? s.replace(/\.?0+$/, "") : s;
+  }
+
   function fmt(v) {
     if (v === null || v === undefined) { return "–"; }
     if (typeof v === "boolean") { return v ? "yes" : "no"; }
-    if (typeof v === "number") { return Number.isInteger(v) ? String(v) : v.toPrecision(4); }
+    if (typeof v === "number") { return Number.isInteger(v) ? String(v) : g4(v); }
     if (Array.isArray(v)) { return "[" + v.map(fmt).join(", ") + "]"; }
     return String(v);
   }

@@ -1,0 +1,66 @@
+"""``flatplay judge RUN_DIR...``: what an observer independent of the reward model recognizes in the
+final state of each run, and whether it agrees with the reward model's top class (issue 12).
+
+One line per run, then the agreement count; ``--json`` prints the results as JSON instead, ``--out
+DIR`` also writes them to ``DIR/judge.json``, ``--every K`` judges every K-th state of each
+trajectory too (with ``--json`` / ``--out``; the lines show the final state).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from flatplay import atomic
+from flatplay.errors import ConfigError
+
+OUT_FILE = "judge.json"
+
+
+def line(result: dict[str, Any]) -> str:
+    """One human-readable line for one judged run."""
+    f = result["final"]
+    seen = f"recognized as {f['category']!r}" if f["recognized"] else f"not recognized (closest {f['category']!r})"
+    text = (f"{result['run']}: judge ({result['judge']}) {seen}, score {f['score']:.3f} "
+            f"(threshold {result['threshold']:.3f})")
+    if result["top_class"] is None:
+        return text + "; the run records no reward-model top class"
+    prob = result.get("top_prob")
+    prob_text = f", p {prob:.3f}" if isinstance(prob, (int, float)) else ""
+    verdict = "agreed" if result["agreed"] else "not agreed"
+    return text + f"; reward model top class {result['top_class']!r}{prob_text}: {verdict}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``flatplay judge``: judge run directories post hoc (see the module docstring)."""
+    from flatplay.judges.run import judge_run  # here, not at the top: --help stays light (no plan import)
+
+    parser = argparse.ArgumentParser(prog="flatplay judge", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished run directories (flatplay plan --out)")
+    parser.add_argument("--out", metavar="DIR", help=f"also write the results to DIR/{OUT_FILE}")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument("--every", type=int, metavar="K", help="also judge every K-th state of each trajectory")
+    args = parser.parse_args(argv)
+    if args.every is not None and args.every < 1:
+        raise ConfigError(f"--every must be a positive integer, got {args.every}")
+    for run in args.runs:  # refuse a bad argument before judging anything
+        if not Path(run).is_dir():
+            raise ConfigError(f"run directory {run!r} does not exist")
+    results = [judge_run(run, args.every) for run in args.runs]
+    with_class = [r for r in results if r["agreed"] is not None]
+    agreed = sum(bool(r["agreed"]) for r in with_class)
+    report = {"runs": results, "agreed": agreed, "with_top_class": len(with_class),
+              "agreement": agreed / len(with_class) if with_class else None}
+    if args.out:
+        atomic.write_json(Path(args.out) / OUT_FILE, report)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        for r in results:
+            print(line(r))
+        print(f"agreed: {agreed} of {len(with_class)} runs with a reward-model top class")
+        if args.out:
+            print(f"wrote {Path(args.out) / OUT_FILE}")
+    return 0

@@ -1,0 +1,204 @@
+"""The independent judges (issue 12, Section 1): Tangram silhouettes, ShapeGridWorld chamfer digits,
+the calibration they ship with, post hoc judging of run directories and ``flatplay judge``."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from flatplay.cli import main as flatplay_main
+from flatplay.envs import make_core
+from flatplay.figures import figure_names, figure_state
+from flatplay.judges import judge, judge_for, summary_verdict
+from flatplay.judges.base import Verdicts, youden_threshold
+from flatplay.judges.calibrate import stored_entry
+from flatplay.judges.tangram import SilhouetteJudge, mirror_state, move_piece, rigid_state
+from plan.cli import main as plan_main
+
+TINY_PLANNER = {"horizon": 2, "n_trajectories": 8, "elites_size": 2, "n_inner_iterations": 1}
+
+
+@pytest.fixture(scope="module")
+def tangram():
+    core = make_core("tangram")
+    return core, judge_for(core)
+
+
+@pytest.fixture(scope="module")
+def shapegrid():
+    core = make_core("shapegrid")
+    return core, judge_for(core)
+
+
+# --- Tangram ----------------------------------------------------------------------------------------
+def test_library_figure_matches_itself_exactly(tangram):
+    core, j = tangram
+    states = np.stack([figure_state(n, core) for n in figure_names()])
+    scores = j.scores(states)
+    np.testing.assert_allclose(np.diag(scores), 1.0)  # same mask, same centroid: IoU exactly 1
+    v = j.judge(states)
+    assert v.category == figure_names() and v.recognized.all()
+
+
+@pytest.mark.parametrize("angle, shift, mirror", [(0.23, (0.1, -0.05), False), (1.37, (-0.12, 0.08), True),
+                                                  (0.0, (0.15, 0.15), True), (0.81, (0.0, -0.2), False)])
+def test_figure_recognized_under_rotation_translation_mirror(tangram, angle, shift, mirror):
+    core, j = tangram
+    states = np.stack([rigid_state(figure_state(n, core), angle, shift, mirror) for n in figure_names()])
+    v = j.judge(states)
+    assert v.category == figure_names()
+    assert v.recognized.all() and (v.score > 0.85).all()  # calibration measured >= 0.89 over 220 placements
+
+
+def test_mirror_state_reflects_every_corner():
+    core = make_core("tangram")
+    for name in figure_names():
+        state = figure_state(name, core)
+        want = core.vertices(state) * np.array([-1.0, 1.0]) + np.array([0.8, 0.0])  # x -> 0.8 - x
+        got = core.vertices(mirror_state(state, axis_x=0.4))
+        for p in range(7):  # the same corners, possibly listed in another order
+            np.testing.assert_allclose(np.sort(got[p], axis=0), np.sort(want[p], axis=0), atol=1e-12)
+
+
+def test_judge_ignores_piece_identity_and_colour(tangram):
+    core, j = tangram
+    house = figure_state("house", core)
+    swapped = house.copy()  # the two large triangles trade places: another piece, the same outline
+    swapped[0:4], swapped[4:8] = house[4:8], house[0:4]
+    grey = SilhouetteJudge(make_core("tangram", mode="grayscale", texture=True), j.threshold)
+    np.testing.assert_allclose(j.scores(swapped[None]), j.scores(house[None]))
+    np.testing.assert_allclose(grey.scores(house[None]), j.scores(house[None]))
+
+
+def test_random_arrangements_and_broken_figures_are_not_recognized(tangram):
+    core, j = tangram
+    assert not j.judge(core.reset(np.random.default_rng(7), 60)).recognized.any()
+    rng = np.random.default_rng(3)
+    broken = np.stack([move_piece(figure_state(n, core), 0, rng) for n in figure_names()])  # a large triangle away
+    assert not j.judge(broken).recognized.any()
+    small = np.stack([move_piece(figure_state(n, core), 3, rng) for n in figure_names()])   # a small triangle away
+    # a small triangle is 1/16 of the area, so IoU <= 15/17 = 0.88 (less: the centroid moves with it);
+    # calibration: 94.5% of 220 placed figures stay recognized
+    assert j.judge(small).recognized.mean() >= 0.8
+
+
+def test_tangram_calibration_is_stored(tangram):
+    _, j = tangram
+    assert j.calibration["stored"] and stored_entry(j.key()) is not None
+    assert j.calibration["random"]["recognized"] <= 0.01 and j.calibration["true"]["recognized"] >= 0.99
+
+
+def test_silhouette_refuses_coarse_rotation_steps():
+    from flatplay.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="angle_step"):
+        SilhouetteJudge(make_core("tangram"), angle_step=20)
+
+
+# --- ShapeGridWorld ---------------------------------------------------------------------------------
+def test_shapegrid_held_out_digits_recognized_at_the_validated_rate(shapegrid):
+    core, j = shapegrid
+    assert j.calibration["stored"]
+    validated = j.calibration["true"]["recognized"]  # 0.919 on all 359 held-out digits
+    states, labels = core.true_creations(np.random.default_rng(0), 120, "heldout")
+    v = j.judge(states)
+    hits = v.recognizes(labels)
+    assert hits.mean() >= validated - 0.05  # measured on this sample: 0.925
+    assert j.calibration["random"]["recognized"] <= 0.01
+
+
+def test_shapegrid_random_arrangements_are_not_recognized(shapegrid):
+    core, j = shapegrid
+    v = j.judge(core.reset(np.random.default_rng(11), 200))
+    assert v.recognized.mean() <= 0.01  # calibration: 0 of 1000
+    assert set(v.category) <= set(j.categories)
+
+
+def test_shapegrid_judge_ignores_object_order_and_grey_values(shapegrid):
+    core, j = shapegrid
+    states, _ = core.true_creations(np.random.default_rng(1), 4, "heldout")
+    n = core.n_objects
+    cells = core.cells(states)[:, ::-1]  # the same cells, objects listed the other way round
+    np.testing.assert_allclose(j.scores(core.state_from_cells(cells)), j.scores(states), rtol=1e-6)
+    grey = make_core("shapegrid", color=True)
+    coloured = grey.state_from_cells(core.cells(states), values=np.full((4, n), 0.3))
+    np.testing.assert_allclose(judge_for(grey).scores(coloured), j.scores(states), rtol=1e-6)
+
+
+# --- the shared pieces ------------------------------------------------------------------------------
+def test_youden_threshold_by_hand():
+    # TPR (correct and >= t) 2/3 for t in (0.5, 0.8], FPR 0 above 0.5: optimum (0.5, 0.8] -> midpoint 0.65
+    t, j = youden_threshold(np.array([0.9, 0.8, 0.7]), np.array([True, True, False]), np.array([0.1, 0.5]))
+    assert t == pytest.approx(0.65) and j == pytest.approx(2 / 3)
+
+
+def test_verdicts_recognize_only_their_best_category():
+    v = Verdicts(["3", "3", "7"], np.array([0.9, 0.2, 0.8]), np.array([True, False, True]))
+    assert v.recognizes(["3", "3", "1"]).tolist() == [True, False, False]
+    assert v.recognizes([None, "3", "7"]).tolist() == [False, False, True]
+
+
+def test_summary_verdict_and_judge_function(tangram):
+    core, j = tangram
+    house = figure_state("house", core)
+    out = summary_verdict(core, house, "house")
+    assert out["category"] == "house" and out["recognized"] and out["agreed"] is True
+    assert out["score"] == pytest.approx(1.0) and out["threshold"] == j.threshold
+    assert summary_verdict(core, house, "horse")["agreed"] is False  # not a figure the judge knows
+    assert summary_verdict(core, house)["agreed"] is None
+    assert judge(core, house[None]).category == ["house"]
+
+
+# --- run directories and the CLI ----------------------------------------------------------------------
+def _plan(tmp_path, name, cfg):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / name
+    assert plan_main(["--config", str(path), "--out", str(out)]) == 0
+    return out
+
+
+def test_cli_judges_a_real_run(tmp_path, tiny_flatnet_export, capsys):
+    run = _plan(tmp_path, "digits", {"env": {"name": "shapegrid", "params": {}},
+                                      "reward": {"semantics": {"weight": 1.0, "scorer": str(tiny_flatnet_export)}},
+                                      "planner": TINY_PLANNER, "run": {"max_steps": 2, "seed": 0}})
+    capsys.readouterr()
+    assert flatplay_main(["judge", str(run), "--json", "--every", "1", "--out", str(tmp_path / "j")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report == json.loads((tmp_path / "j" / "judge.json").read_text())
+    (result,) = report["runs"]
+    summary = json.loads((run / "summary.json").read_text())
+    final = result["final"]
+    assert result["top_class"] == summary["top_class"] and result["steps"] == 2 and final["step"] == 2
+    assert final["category"] in [str(d) for d in range(10)]
+    assert result["agreed"] == (final["recognized"] and final["category"] == summary["top_class"])
+    assert [t["step"] for t in result["trajectory"]] == [0, 1, 2]
+    assert result["trajectory"][-1]["category"] == final["category"]
+    assert report["agreed"] == int(result["agreed"]) and report["with_top_class"] == 1
+    # the line form names the verdict and the agreement
+    assert flatplay_main(["judge", str(run)]) == 0
+    text = capsys.readouterr().out
+    assert ("not agreed" in text) != bool(result["agreed"]) and "agreed: " in text
+
+
+def test_cli_tangram_run_without_top_class(tmp_path, capsys):
+    run = _plan(tmp_path, "house", {"env": {"name": "tangram", "params": {"initial_figure": "house"}},
+                                     "reward": {"closeness": {"weight": 1.0, "target": "house"}},
+                                     "planner": TINY_PLANNER, "run": {"max_steps": 1, "seed": 0}})
+    capsys.readouterr()
+    assert flatplay_main(["judge", str(run), "--json"]) == 0
+    (result,) = json.loads(capsys.readouterr().out)["runs"]
+    assert result["judge"] == "silhouette" and result["top_class"] is None and result["agreed"] is None
+    assert 0.0 <= result["final"]["score"] <= 1.0
+
+
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
+    assert flatplay_main(["judge", str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing" in err
+    assert flatplay_main(["judge", str(tmp_path)]) == 2  # a folder that is not a run directory
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "run directory" in err
+    assert flatplay_main(["judge", str(tmp_path), "--every", "0"]) == 2
+    assert "--every" in capsys.readouterr().err
