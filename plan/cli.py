@@ -76,7 +76,7 @@ def parse_seeds(text: str | None) -> list[int] | None:
 
 
 def make_parser() -> ArgumentParser:
-    parser = ArgumentParser(prog="flatplay plan", exit_on_error=False,
+    parser = ArgumentParser(prog="flatplay plan", exit_on_error=False, allow_abbrev=False,  # --run.r is no option
                             description="Free play with iCEM and a semantic reward (Sections 2.4, 3.5).")
     parser.add_argument("--config", action=ActionConfigFile, help="plan YAML (configs/plan/*.yaml)")
     parser.add_argument("--env", type=EnvConfig, default=EnvConfig())

@@ -244,7 +244,7 @@ def validate(path: str | Path, cfg: PlanConfig, core: Any = None) -> Saved | Non
 
 def _check_no_steps(file: Path) -> None:
     if file.exists():
-        lines = [line for line in file.read_text(encoding="utf-8", errors="replace").split("\n")[:-1]]
+        lines = file.read_text(encoding="utf-8", errors="replace").split("\n")[:-1]  # complete lines
         _need(not lines, file, f"holds {len(lines)} step lines but {RESUME} is missing (deleted?)")
 
 

@@ -261,7 +261,10 @@ def test_register_term_adds_a_term_to_config_cli_and_free_play(tmp_path, registe
     path.write_text(yaml.safe_dump({"env": {"name": "shapegrid", "params": SMALL_GRID},
                                     "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
                                     "planner": TINY_PLANNER, "run": {"max_steps": 3}}))
-    stop = lambda record, state: (_ for _ in ()).throw(KeyboardInterrupt) if record["step"] == 1 else None
+    def stop(record, state):
+        if record["step"] == 1:
+            raise KeyboardInterrupt
+
     with pytest.raises(KeyboardInterrupt):  # a run directory written before the registration
         plan_main(["--config", str(path), "--out", str(tmp_path / "before")], on_step=[stop])
 

@@ -13,7 +13,7 @@ from flatplay.cli import main as flatplay_main
 from flatplay.errors import FlatplayError
 from helpers_rundir import CMD, ENV, assert_same_results, config_data, plan_subprocess, snapshot, write_config
 
-HOLD = ("import sys, time\nfrom flatplay.atomic import folder_lock\n"
+HOLD = ("import sys\nfrom flatplay.atomic import folder_lock\n"
         "with folder_lock(sys.argv[1]):\n    print('held', flush=True)\n    sys.stdin.read()\n")
 
 

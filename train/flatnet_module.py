@@ -22,6 +22,7 @@ import torch
 from flatplay.errors import check
 from flatplay.scorers.checkpoint import scorer_metadata
 from flatplay.scorers.flatnet import ARCHS, build_flatnet
+from train.checkpoint_io import check_resume_fits
 from train.losses import regularized_loss
 from train.metrics import validation_metrics
 
@@ -104,6 +105,7 @@ class FlatnetModule(L.LightningModule):
         arch = meta.get("architecture", {})
         if self.net is None and arch:
             self._build(arch["num_classes"], arch["input_size"])
+        check_resume_fits(self, checkpoint)
         self.data_meta = {k: meta[k] for k in ("categories", "render", "normalization") if k in meta}
 
 

@@ -35,6 +35,18 @@ class TrainCLI(LightningCLI):
                             help="CPU threads for torch (torch.set_num_threads); default: torch's own, or "
                                  f"{DETERMINISTIC_THREADS} with --trainer.deterministic true")
 
+    def parse_arguments(self, parser, args) -> None:
+        """Parse, then check ``--ckpt_path`` before anything reads it (Lightning's hyperparameter
+        look-up, the restore in ``fit``): a bad file is one line and nothing is written."""
+        super().parse_arguments(parser, args)
+        from train.checkpoint_io import SPECIAL_CKPT_PATHS, read_training_checkpoint
+
+        subcommand = self.config.get("subcommand")
+        path = self.config[subcommand].get("ckpt_path") if subcommand else None
+        self._checked_ckpt = None
+        if path is not None and str(path) not in SPECIAL_CKPT_PATHS:
+            self._checked_ckpt = (str(path), read_training_checkpoint(path, subcommand))
+
     def before_instantiate_classes(self) -> None:
         """Pin torch's thread count (``--threads``; 1 under ``trainer.deterministic``) and keep one
         checkpoint file when last == latest (no monitor: ``save_last="link"``)."""
@@ -78,9 +90,16 @@ class TrainCLI(LightningCLI):
         trainer = super().instantiate_trainer(**kwargs)
         if type(trainer.strategy.checkpoint_io) is TorchCheckpointIO:  # the user chose none of their own
             trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+        if getattr(self, "_checked_ckpt", None) and isinstance(trainer.strategy.checkpoint_io, AtomicCheckpointIO):
+            trainer.strategy.checkpoint_io.preload(*self._checked_ckpt)  # read once, checked in parse_arguments
         return trainer
 
     def before_fit(self) -> None:
+        """Prepare the data before ``fit`` starts (the DataModules' ``setup`` is idempotent): a data
+        mistake (labels outside the classes, a damaged file) is one line before the run directory
+        and its config.yaml are written; then print where the run goes."""
+        if self.datamodule is not None:
+            self.datamodule.setup("fit")
         if self.trainer.is_global_zero:
             import torch
 

@@ -13,10 +13,11 @@ and for the per-step record of the real state:
 * only states that must be scored are rendered, and only if some term needs images; a term with
   ``bind(core)`` is told the core first, so it can score states directly where its model reads
   them without a render (a flatnet on the ShapeGridWorld grid, :meth:`SemanticsReward.bind`);
-* with ``overlap`` the renders are drawn in chunks by one worker thread while the terms score the
-  chunk before (:meth:`TotalReward._image_outputs`): the model (a GPU, or torch's own threads on a
-  CPU) works while the next chunk is drawn; the chunks are multiples of the scorer's batch, so
-  every model call sees the batches it would see without overlap;
+* with ``overlap`` the work around the model hides behind it (:meth:`TotalReward._outputs`): the
+  renders are drawn in chunks by a worker thread while the terms score the chunk before (the
+  chunks are multiples of the scorer's batch, so every model call sees the batches it would see
+  without overlap), and the light terms (no reward model: RaIR, closeness) are computed by a
+  worker thread while the model terms run; the numbers are the same either way;
 * :meth:`TotalReward.evaluate` gives the same sum with every term's diagnostics, through the same
   scoring code (:meth:`TotalReward.score`).
 
@@ -40,6 +41,9 @@ import numpy as np
 
 from flatplay.envs.core import unique_states
 from flatplay.errors import ConfigError, FlatplayError, check
+
+
+MIN_OVERLAP = 32  # fewer states than this are scored in the calling thread alone (no hand-over cost)
 
 
 def _check_weight(name: str, weight: Any) -> float:
@@ -87,10 +91,12 @@ class TotalReward:
     * :meth:`evaluate` ``(states, t)``: the same sum with the parts, weights and diagnostics.
 
     ``overlap`` (default True): draw the renders of chunk k+1 in a worker thread while the
-    image terms score chunk k; ``chunk``: states per chunk (default: the largest ``chunk_size``
-    the image terms ask for, e.g. the scorer's batch, :attr:`SemanticsReward.chunk_size`, else
-    256). ``timings["render"]`` counts the seconds the scoring waited for renders; the seconds
-    drawn while a term was scoring are in ``render_hidden``.
+    image terms score chunk k, and compute the light terms (those without a ``scorer``) in a
+    worker thread while the model terms run; ``chunk``: states per render chunk (default: the
+    largest ``chunk_size`` the image terms ask for, e.g. the scorer's batch,
+    :attr:`SemanticsReward.chunk_size`, else 256). ``timings`` counts the seconds the calling
+    thread spent on (or waited for) each stage, so they add up to at most the elapsed time;
+    ``hidden`` the seconds of each stage done in the background while the model ran.
     """
 
     def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False, *,
@@ -114,10 +120,14 @@ class TotalReward:
                 term.bind(core)
         self.image_terms = [name for name in self.names if getattr(self.terms[name], "needs_images", False)]
         self.needs_images = bool(self.image_terms)
+        # model terms (a reward model or images) run in the calling thread; light terms beside them
+        self.model_terms = [name for name in self.names
+                            if name in self.image_terms or getattr(self.terms[name], "scorer", None) is not None]
+        self.light_terms = [name for name in self.names if name not in self.model_terms]
         asked = [getattr(self.terms[name], "chunk_size", None) for name in self.image_terms]
         self.chunk = chunk or max([int(c) for c in asked if c], default=256)
-        self.overlap = bool(overlap) and self.needs_images
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="flatplay-render") if self.overlap else None
+        self.overlap = bool(overlap) and bool(self.model_terms)
+        self._pool = ThreadPoolExecutor(2, thread_name_prefix="flatplay-reward") if self.overlap else None
         self.cache_enabled = bool(cache)
         self.cache: dict[bytes, np.ndarray] = {}
         self.reset_counters()
@@ -136,7 +146,7 @@ class TotalReward:
         self.n_evaluations = 0
         self.n_unique = 0
         self.timings = {"render": 0.0, **{name: 0.0 for name in self.names}}
-        self.render_hidden = 0.0
+        self.hidden = {"render": 0.0, **{name: 0.0 for name in self.names}}
 
     def weights_at(self, t: int) -> np.ndarray:
         """``[K]``: every term's ``lambda`` at env step ``t``."""
@@ -144,22 +154,37 @@ class TotalReward:
 
     # scoring ---------------------------------------------------------------------------------------
     def _evaluate(self, name: str, states: np.ndarray, images: np.ndarray | None) -> dict[str, Any]:
+        out, seconds = self._timed_evaluate(name, states, images)
+        self.timings[name] += seconds
+        return out
+
+    def _timed_evaluate(self, name: str, states: np.ndarray,
+                        images: np.ndarray | None) -> tuple[dict[str, Any], float]:
         term = self.terms[name]
         t0 = time.perf_counter()
         out = term.evaluate(states, images) if hasattr(term, "evaluate") else {"reward": term(states, images)}
-        self.timings[name] += time.perf_counter() - t0
-        return out
+        return out, time.perf_counter() - t0
 
     def _render(self, states: np.ndarray) -> tuple[np.ndarray, float]:
         t0 = time.perf_counter()
         images = self.core.render(states)
         return images, time.perf_counter() - t0
 
+    def _collect(self, stage: str, future: Any) -> Any:
+        """The result of a background job ``(value, seconds)``: the wait counts in ``timings``, the
+        rest of its seconds in ``hidden``."""
+        t0 = time.perf_counter()
+        value, seconds = future.result()
+        waited = time.perf_counter() - t0
+        self.timings[stage] += waited
+        self.hidden[stage] += max(seconds - waited, 0.0)
+        return value
+
     def _image_outputs(self, states: np.ndarray) -> dict[str, dict[str, Any]]:
         """Render and score ``states`` for the terms that need images. With ``overlap`` and more
-        than one chunk, chunk k+1 is drawn by the worker thread while the terms score chunk k;
-        the outputs are concatenated chunk by chunk (every value of an ``evaluate`` output must
-        then be per state: an array or a list of length ``len(chunk)``)."""
+        than one chunk, chunk k+1 is drawn by a worker thread while the terms score chunk k; the
+        outputs are concatenated chunk by chunk (every value of an ``evaluate`` output must then be
+        per state: an array or a list of length ``len(chunk)``)."""
         n = len(states)
         if not self.overlap or n <= self.chunk:
             images, seconds = self._render(states)
@@ -169,11 +194,7 @@ class TotalReward:
         pending = self._pool.submit(self._render, states[bounds[0][0]:bounds[0][1]])
         parts: dict[str, list[dict[str, Any]]] = {name: [] for name in self.image_terms}
         for k, (a, b) in enumerate(bounds):
-            t0 = time.perf_counter()
-            images, seconds = pending.result()
-            waited = time.perf_counter() - t0
-            self.timings["render"] += waited
-            self.render_hidden += max(seconds - waited, 0.0)
+            images = self._collect("render", pending)
             if k + 1 < len(bounds):
                 pending = self._pool.submit(self._render, states[bounds[k + 1][0]:bounds[k + 1][1]])
             for name in self.image_terms:
@@ -181,13 +202,20 @@ class TotalReward:
         return {name: _concat(name, chunks) for name, chunks in parts.items()}
 
     def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:
-        """Render (if needed) and score every given state: ``([N, K], {name: evaluate output})``."""
+        """Render (if needed) and score every given state: ``([N, K], {name: evaluate output})``.
+
+        With ``overlap`` (and at least :data:`MIN_OVERLAP` states) the light terms are submitted
+        to the worker threads first and collected after the model terms."""
+        background = self.overlap and len(states) >= MIN_OVERLAP
+        light = {name: self._pool.submit(self._timed_evaluate, name, states, None)
+                 for name in self.light_terms} if background else {}
         outs = self._image_outputs(states) if self.needs_images else {}
-        cols = []
-        for name in self.names:
+        for name in self.model_terms:
             if name not in outs:
                 outs[name] = self._evaluate(name, states, None)
-            cols.append(np.asarray(outs[name]["reward"], dtype=np.float64).reshape(len(states)))
+        for name in self.light_terms:
+            outs[name] = self._collect(name, light[name]) if name in light else self._evaluate(name, states, None)
+        cols = [np.asarray(outs[name]["reward"], dtype=np.float64).reshape(len(states)) for name in self.names]
         return (np.stack(cols, axis=-1) if cols else np.zeros((len(states), 0))), {n: outs[n] for n in self.names}
 
     def score(self, states: np.ndarray) -> np.ndarray:
@@ -200,22 +228,22 @@ class TotalReward:
         states = np.asarray(states, dtype=np.float64)
         self.n_evaluations += len(states)
         first, inverse, keys = unique_states(self.core, states)
-        uniq_keys = [keys[i].tobytes() for i in first]
         values = np.empty((len(first), len(self.names)))
-        todo = []
-        for u, k in enumerate(uniq_keys):
-            hit = self.cache.get(k) if self.cache_enabled else None
-            if hit is None:
-                todo.append(u)
-            else:
-                values[u] = hit
-        if todo:
-            todo = np.asarray(todo)
+        todo = np.arange(len(first))
+        if self.cache_enabled and len(first):
+            raw = np.ascontiguousarray(keys[first]).tobytes()  # one copy, then a bytes slice per key
+            width = len(raw) // len(first)
+            uniq_keys = [raw[i:i + width] for i in range(0, len(raw), width)]
+            found = [self.cache.get(k) for k in uniq_keys]
+            hit = np.array([v is not None for v in found], dtype=bool)
+            if hit.any():
+                values[hit] = np.stack([v for v in found if v is not None])
+            todo = np.flatnonzero(~hit)
+        if len(todo):
             values[todo] = self.score(states[first[todo]])
             self.n_unique += len(todo)
-            if self.cache_enabled:
-                for u in todo:
-                    self.cache[uniq_keys[u]] = values[u].copy()
+            if self.cache_enabled:  # rows of a fresh copy, inserted in key order as before
+                self.cache.update(zip([uniq_keys[u] for u in todo], values[todo]))
         return values[inverse]
 
     def total(self, states: np.ndarray, t: int) -> np.ndarray:
@@ -253,7 +281,7 @@ class TotalReward:
                 "cache_values": np.stack([self.cache[k] for k in keys])}
 
     def close(self) -> None:
-        """Stop the render worker (it also ends with the process)."""
+        """Stop the worker threads (they also end with the process)."""
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None

@@ -216,10 +216,11 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
     if "flatplay" not in header:
         raise FlatplayError(f"checkpoint {path}: a safetensors file without flatplay metadata (for plain "
                             "open_clip weights use 'openclip:MODEL:PATH' or 'openclip:local-dir:DIR')")
-    return state_dict, validate_meta(_parse_meta(header["flatplay"], path), f"checkpoint {path}")
+    return state_dict, validate_meta(parse_metadata(header["flatplay"], path), f"checkpoint {path}")
 
 
-def _parse_meta(text: Any, path: Path) -> Any:
+def parse_metadata(text: Any, path: str | os.PathLike) -> Any:
+    """Metadata as stored (a dict, or its JSON string) -> the object; a one-line error for bad JSON."""
     if not isinstance(text, str):
         return text
     try:
@@ -289,7 +290,7 @@ def _read_torch(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     if not isinstance(ckpt, dict) or "flatplay" not in ckpt or not isinstance(ckpt.get("state_dict"), dict):
         raise FlatplayError(f"checkpoint {path}: not a flatplay checkpoint (expected the keys 'flatplay' and "
                             "'state_dict' written by flatplay train)")
-    meta = validate_meta(_parse_meta(ckpt["flatplay"], path), f"checkpoint {path}")
+    meta = validate_meta(parse_metadata(ckpt["flatplay"], path), f"checkpoint {path}")
     weights = ckpt["state_dict"]
     net = {k[len(NET_PREFIX):]: v for k, v in weights.items() if isinstance(k, str) and k.startswith(NET_PREFIX)}
     if not net:
@@ -306,7 +307,16 @@ def check_weights_fit(build: Callable[[], torch.nn.Module], state_dict: dict[str
     network is never larger than the weights its file holds."""
     with torch.device("meta"):
         probe = build()
-    expected = {k: tuple(v.shape) for k, v in probe.state_dict().items()}
+    check_same_shapes(probe.state_dict(), state_dict, what)
+
+
+def check_same_shapes(expected: dict[str, Any], state_dict: dict[str, Any], what: str) -> None:
+    """Refuse ``state_dict`` unless it has exactly the tensor names and shapes of ``expected``
+    (one line: ``what`` and the first differences)."""
+    bad = next((k for k, v in state_dict.items() if not isinstance(v, torch.Tensor)), None)
+    if bad is not None:
+        raise FlatplayError(f"{what} (entry {bad!r} is not a tensor)")
+    expected = {k: tuple(v.shape) for k, v in expected.items()}
     got = {k: tuple(v.shape) for k, v in state_dict.items()}
     missing, unexpected = sorted(set(expected) - set(got)), sorted(set(got) - set(expected))
     wrong = [k for k in expected if k in got and expected[k] != got[k]]

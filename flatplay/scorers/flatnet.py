@@ -33,9 +33,32 @@ from flatplay.scorers.kinds import LoadOptions, torch_dtype
 from flatplay.scorers.preprocess import flatnet_input_from_sums, to_flatnet_tensor
 
 
-def _flat_features(features: nn.Module, input_size: int) -> int:
-    with torch.no_grad():
-        return int(features(torch.zeros(1, 1, input_size, input_size)).numel())
+def _flat_features(features: nn.Sequential, input_size: int) -> int:
+    """Length of the flattened output of ``features`` (convolutions and max pools, square) for a
+    one-channel ``input_size`` input, by the layers' size arithmetic: nothing is run, so it costs
+    nothing on any device (torch's meta device included)."""
+    channels, side = 1, input_size
+    for layer in features:
+        if isinstance(layer, nn.Conv2d):
+            channels = layer.out_channels
+        if isinstance(layer, (nn.Conv2d, nn.MaxPool2d)):
+            k, st, pad, dil = (v if isinstance(v, int) else v[0]
+                               for v in (layer.kernel_size, layer.stride, layer.padding, layer.dilation))
+            side = (side + 2 * pad - dil * (k - 1) - 1) // st + 1
+    return channels * side * side
+
+
+def inference_order(net: nn.Module) -> nn.Module:
+    """``net`` with every ReLU that directly precedes a max pool moved after it (a Sequential of
+    the same modules): ``maxpool(relu(x)) == relu(maxpool(x))`` exactly, since ReLU is monotone,
+    and the ReLU then runs on a quarter of the values. Other networks come back unchanged."""
+    if not isinstance(net, nn.Sequential):
+        return net
+    layers = list(net)
+    for i in range(len(layers) - 1):
+        if isinstance(layers[i], nn.ReLU) and isinstance(layers[i + 1], nn.MaxPool2d):
+            layers[i], layers[i + 1] = layers[i + 1], layers[i]
+    return nn.Sequential(*layers)
 
 
 def _compact(num_classes: int, input_size: int) -> nn.Module:
@@ -133,12 +156,14 @@ class FlatnetScorer:
         # channels_last: oneDNN's NHWC convolutions are 2-4x faster on a CPU for these small nets
         # (same results within float32 rounding, tests/test_scorers.py)
         self.net = net.to(self.device, self.dtype).eval().to(memory_format=torch.channels_last)
+        self.inference_net = inference_order(self.net)  # the same modules, ReLU after each pool
         self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
-        self.runner = Runner(self.net, self.device, self.dtype, self.batch_size, compile=compile)
+        self.chunk_size = self.batch_size * (4 if self.device.type == "cuda" else 1)
+        self.runner = Runner(self.inference_net, self.device, self.dtype, self.batch_size, compile=compile)
 
     def _probe(self, n: int) -> None:
         x = torch.zeros((n, 1) + self.input_size)
-        Runner(self.net, self.device, self.dtype, n).run(lambda chunk: chunk, x, n, (len(self.categories),))
+        Runner(self.inference_net, self.device, self.dtype, n).run(lambda chunk: chunk, x, n, (len(self.categories),))
 
     def _images_input(self, images: np.ndarray) -> torch.Tensor:
         return to_flatnet_tensor(images, self.input_size, self.mean, self.std, self.device)
