@@ -235,6 +235,22 @@ def check_output_folder(path: str | os.PathLike, what: str = "--out") -> Path:
     return Path(text)
 
 
+def check_output_file(path: str | os.PathLike, what: str = "output") -> Path:
+    """Refuse, before any work, an output file that cannot be written: an empty name, a folder, an
+    existing non-regular file (``/dev/null``, a fifo), or a place :func:`check_output_folder` refuses
+    for its folder (under /proc, /sys, /dev; through a file; not writable). Creates nothing."""
+    text = os.fspath(path)
+    if not text.strip():
+        raise ConfigError(f"{what} must name a file, got {text!r}")
+    target = Path(text)
+    if target.is_dir():
+        raise ConfigError(f"{what} {text} is a folder; give a file name")
+    if os.path.lexists(target) and not target.is_file():
+        raise ConfigError(f"{what} {text} exists and is not a regular file")
+    check_output_folder(target.absolute().parent, what=f"{what} {text}: folder")
+    return target
+
+
 # --- fault injection (see the module docstring) -------------------------------------------------------
 def _kill_here(path: Path) -> bool:
     spec = os.environ.get(KILL_AT)

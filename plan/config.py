@@ -312,6 +312,9 @@ class RunConfig:
     ``animation_frames``: at most this many frames in animation.gif (evenly spaced).
     ``wandb``: the experiment-tracking setting (:class:`plan.tracking.WandbConfig`, default disabled);
     it changes what is logged, never the run, so ``--resume`` does not compare it.
+    ``judge``: put the independent judge's verdict on the final state into summary.json
+    (:func:`flatplay.judges.summary_verdict`; envs without a judge get null); what is reported, not
+    what is played, so ``--resume`` does not compare it either.
     """
 
     max_steps: int = 100
@@ -321,6 +324,7 @@ class RunConfig:
     animation_frames: int = 200
     animation_fps: int = 10
     wandb: WandbConfig = field(default_factory=WandbConfig)  # logging only (plan.tracking)
+    judge: bool = True  # summary.json["judge"] (reporting only, flatplay.judges)
 
 
 @dataclass
@@ -375,7 +379,7 @@ PLANNER_RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
 
 # Settings that change what is logged, not what is played: --resume does not compare them (a run
 # may be continued with another experiment-tracking setting).
-LOGGING_KEYS: tuple[str, ...] = ("run.wandb",)
+LOGGING_KEYS: tuple[str, ...] = ("run.wandb", "run.judge")
 
 
 def to_dict(cfg: PlanConfig) -> dict[str, Any]:

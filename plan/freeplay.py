@@ -24,6 +24,7 @@ import numpy as np
 
 from flatplay.envs import make_core
 from flatplay.errors import check
+from flatplay.judges import summary_verdict
 from flatplay.rewards.total import TotalReward, Weighted
 from plan.config import PlanConfig, build_terms, validate
 from plan.icem import ICEM
@@ -195,7 +196,9 @@ class FreePlay:
 
     # the run -----------------------------------------------------------------------------------------
     def summary(self, seconds: float) -> dict[str, Any]:
-        """summary.json: steps, final reward terms, top class and probability, closeness, evaluations."""
+        """summary.json: steps, final reward terms, top class and probability, closeness, evaluations,
+        and the independent judge's verdict on the final state (``judge``: :func:`summary_verdict`,
+        null when ``run.judge`` is off or the env has no judge)."""
         records = [self.initial_record] + self.records
         last = records[-1]
         return {"steps": self.t, "reward": last["reward"], "terms": last["terms"], "weights": last["weights"],
@@ -207,7 +210,9 @@ class FreePlay:
                 "unique_evaluations": int(sum(r.get("unique_evaluations", 0) for r in self.records)),
                 "seconds": float(seconds),
                 "planning_seconds": float(sum(r.get("seconds", 0.0) for r in self.records)),
-                "final_state": np.asarray(self.state).tolist()}
+                "final_state": np.asarray(self.state).tolist(),
+                "judge": summary_verdict(self.core, self.state, last.get("top_class"))
+                if self.setup.cfg.run.judge else None}
 
     def run(self, out: str | Path, resume: bool = False, initial_state: np.ndarray | None = None, *,
             overwrite: bool = False) -> dict[str, Any]:

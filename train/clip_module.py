@@ -39,6 +39,7 @@ from flatplay.scorers import load_scorer
 from flatplay.scorers.checkpoint import scorer_metadata
 from flatplay.scorers.openclip import OpenClipScorer
 from flatplay.scorers.preprocess import to_clip_tensor
+from train.checkpoint_io import check_resume_fits
 from train.flatnet_module import train_config, training_context
 from train.losses import regularized_loss
 from train.metrics import VAL_SETS, validation_metrics
@@ -199,6 +200,7 @@ class ClipFinetuneModule(L.LightningModule):
         checkpoint["flatplay"] = self.scorer_metadata()
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        check_resume_fits(self, checkpoint)  # one line instead of load_state_dict's multi-line error
         meta = checkpoint.get("flatplay") or {}
         if meta.get("categories"):
             self.categories = list(meta["categories"])

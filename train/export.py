@@ -8,9 +8,11 @@ Lightning.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
+from flatplay.atomic import check_output_file
 from flatplay.errors import FlatplayError
 
 
@@ -19,10 +21,15 @@ def export(ckpt: str | Path, out: str | Path) -> Path:
     from flatplay.scorers.checkpoint import read_checkpoint, save_export  # torch: keeps `export --help` light
 
     ckpt, out = Path(ckpt), Path(out)
-    if not ckpt.is_file():
+    if ckpt.is_dir():
+        raise FlatplayError(f"export: checkpoint {ckpt} is a folder, not a file")
+    if not ckpt.exists():
         raise FlatplayError(f"export: checkpoint {ckpt} does not exist")
     if out.suffix != ".safetensors":
         raise FlatplayError(f"export: output must end in .safetensors, got {out}")
+    check_output_file(out, "export: output")  # before the checkpoint is read
+    if out.exists() and os.path.samefile(out, ckpt):
+        raise FlatplayError(f"export: output {out} is the checkpoint itself")
     state_dict, meta = read_checkpoint(ckpt)
     save_export(out, state_dict, meta)
     return out

@@ -106,6 +106,19 @@ class TrainCLI(LightningCLI):
             print(f"flatplay train: run directory {_shown(self.trainer.log_dir)} "
                   f"(torch threads: {torch.get_num_threads()})", flush=True)
 
+    def fit(self, model, **kwargs) -> None:
+        """``trainer.fit``; when it stops on a user mistake (a FlatplayError from a hook, e.g. a
+        ``--ckpt_path`` whose weights do not fit) before anything was trained, the run directory it
+        had just made (holding only Lightning's start-up files) is removed again: nothing is left."""
+        from flatplay.errors import FlatplayError
+
+        fresh = _missing_dirs(self.trainer.log_dir) if self.trainer.is_global_zero else []
+        try:
+            self.trainer.fit(model, **kwargs)
+        except FlatplayError:
+            _remove_fresh(fresh)
+            raise
+
     def after_fit(self) -> None:
         callback = self.trainer.checkpoint_callback
         if not self.trainer.is_global_zero or callback is None:
@@ -116,6 +129,39 @@ class TrainCLI(LightningCLI):
             print(f"flatplay train: checkpoint {_shown(last)}{target}", flush=True)
         if best and (not last or os.path.realpath(best) != os.path.realpath(last)):
             print(f"flatplay train: best checkpoint {_shown(best)}", flush=True)
+
+
+# what Lightning writes into a run directory before the first training step
+STARTUP_FILES = ("config.yaml", "hparams.yaml", "metrics.csv")
+
+
+def _missing_dirs(path: str | None) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    out: list[Path] = []
+    p = Path(path).absolute() if path else None
+    while p is not None and not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _remove_fresh(dirs: list[Path]) -> None:
+    """Remove the directories ``dirs`` (deepest first, made by this run) if they hold nothing but
+    Lightning's start-up files; anything else (a checkpoint) keeps them. Never removes a tree."""
+    if not dirs or not dirs[0].is_dir():
+        return
+    entries = list(dirs[0].iterdir())
+    if any(e.is_dir() and any(x.is_file() for x in e.rglob("*")) or (not e.is_dir() and e.name not in STARTUP_FILES)
+           for e in entries):
+        return
+    for e in entries:
+        if e.is_file():
+            e.unlink()
+    for d in dirs:
+        for sub in sorted((x for x in d.rglob("*") if x.is_dir()), key=lambda x: -len(x.parts)):
+            sub.rmdir()
+        if d.is_dir() and not any(d.iterdir()):
+            d.rmdir()
 
 
 def _shown(path: str | None) -> str:

@@ -140,6 +140,8 @@ def format_table(result: dict[str, Any], max_shown: int = 5) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.json not in (None, "-"):
+        atomic.check_output_file(args.json, "--json")  # before the model loads, not after the scoring
     result = score_images(args.spec, args.images, categories=read_categories(args), prefix=args.prefix,
                           suffix=args.suffix, tau=_tau(args.tau), alpha_l=args.alpha_l, beta_i=args.beta_i,
                           baseline=args.baseline, baseline_mode=args.baseline_mode,

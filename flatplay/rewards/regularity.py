@@ -98,7 +98,9 @@ def _exact_scalar_keys(rows: np.ndarray) -> np.ndarray | None:
     ints = rows.astype(np.int64)
     if not np.array_equal(ints, rows):
         return None
-    lo, hi = ints.min(axis=(0, 1)), ints.max(axis=(0, 1))
+    cols = ints.reshape(-1, ints.shape[-1])  # per column: far faster than a reduction over axes (0, 1)
+    lo = np.array([cols[:, k].min() for k in range(cols.shape[1])])
+    hi = np.array([cols[:, k].max() for k in range(cols.shape[1])])
     spans = [int(h) - int(l) + 1 for l, h in zip(lo, hi)]
     if int(np.prod([float(s) for s in spans])) >= 2**62:
         return None
