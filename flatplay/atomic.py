@@ -245,9 +245,12 @@ def check_output_file(path: str | os.PathLike, what: str = "output") -> Path:
     target = Path(text)
     if target.is_dir():
         raise ConfigError(f"{what} {text} is a folder; give a file name")
-    if os.path.lexists(target) and not target.is_file():
+    if not os.path.lexists(target):
+        check_output_folder(text, what=what)  # its nearest existing folder must take new files
+        return target
+    if not target.is_file():
         raise ConfigError(f"{what} {text} exists and is not a regular file")
-    check_output_folder(target.absolute().parent, what=f"{what} {text}: folder")
+    check_output_folder(target.absolute().parent, what=f"{what} {text}: its folder")  # os.replace writes there
     return target
 
 

@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "view": ("plan.viewer.cli", "a static site over runs, seeds, sweeps and comparisons (grid, step slider)"),
     "sweep": ("plan.sweep.cli", "a grid or random sweep of free-play runs, local worker processes or Ray"),
     "judge": ("flatplay.judges.cli", "judge runs with an observer independent of the reward model; agreement"),
+    "agreement": ("plan.compare.recognizability", "the agreement study: free play per reward model, judged (docs/recognizability.md)"),
 }
 
 

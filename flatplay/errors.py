@@ -11,6 +11,7 @@ way, so whatever a run saved step by step stays resumable.
 
 from __future__ import annotations
 
+import argparse
 import signal
 import threading
 from contextlib import contextmanager
@@ -29,6 +30,28 @@ def check(condition: bool, message: str, exc: type[FlatplayError] = ConfigError)
     """Raise ``exc(message)`` unless ``condition`` holds."""
     if not condition:
         raise exc(message)
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose usage errors (a missing argument, an unknown option, a value
+    of the wrong type) are a one-line :class:`ConfigError` instead of the usage text and exit 2, so
+    the command line prints them as every other mistake (``flatplay CMD: error: ...``)."""
+
+    def error(self, message: str):
+        raise ConfigError(f"{message} (see {self.prog} --help)")
+
+
+# lines of jsonargparse's parse errors that say nothing about the mistake itself
+_ARGUMENT_NOISE = ("Does not validate against any of the Union subtypes", "Subtypes:", "Errors:", "Given value type:",
+                   "Given value:", "Expected a <class 'NoneType'>", "tip: For details", "Expected a path but")
+
+
+def argument_error_line(message: str) -> str:
+    """A (jsonargparse) parse error, often many lines, as one line: the key and the innermost problems
+    (used by ``flatplay train`` and ``flatplay compare``)."""
+    lines = [ln.strip().lstrip("- ").strip() for ln in str(message).strip().splitlines()]
+    text = " ".join(ln for ln in lines if ln and not ln.startswith(_ARGUMENT_NOISE)) or "invalid arguments"
+    return text if len(text) <= 400 else text[:397] + "..."
 
 
 class Terminated(KeyboardInterrupt):

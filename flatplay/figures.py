@@ -150,18 +150,20 @@ def jitter_pieces(state: np.ndarray, rng: np.random.Generator, max_shift: float,
     return out
 
 
-def displace_pieces(state: np.ndarray, rng: np.random.Generator, pieces, max_tries: int = 100) -> np.ndarray:
-    """The figure with each piece of ``pieces`` moved to a random position and angle in the canvas,
-    rejection-sampled (``max_tries`` per piece) so that it lies inside the canvas and overlaps no other
-    piece; after ``max_tries`` the last candidate inside the canvas is kept even if it overlaps."""
+def displace_pieces(state: np.ndarray, rng: np.random.Generator, pieces, box=None, max_tries: int = 100) -> np.ndarray:
+    """The figure with each piece of ``pieces`` moved to a random pivot in ``box`` (``(x_min, y_min,
+    x_max, y_max)``, default the unit canvas) and a random angle, rejection-sampled (``max_tries`` per
+    piece) so that it lies inside the canvas and overlaps no other piece; after ``max_tries`` the last
+    candidate inside the canvas is kept even if it overlaps (the piece stays put if none was)."""
     out = np.array(state, dtype=np.float64)
     poses = out[:28].reshape(7, 4)
+    x0, y0, x1, y1 = (0.0, 0.0, 1.0, 1.0) if box is None else (float(v) for v in box)
     for p in np.atleast_1d(np.asarray(pieces, dtype=np.int64)):
         others = np.delete(np.arange(7), p)
         fallback = None
         for _ in range(max_tries):
             cand = poses[p].copy()
-            cand[:2] = rng.uniform(0.0, 1.0, size=2)
+            cand[:2] = rng.uniform((x0, y0), (x1, y1))
             cand[2] = rng.uniform(0.0, 2.0)
             verts = geo.transform(geo.BASE_SHAPES[p], cand)
             if not geo.inside_box(verts, (0.0, 0.0, 1.0, 1.0)).all():

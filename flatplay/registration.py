@@ -12,7 +12,6 @@ it draws cells exactly as the environment renders them.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 from typing import Any
@@ -20,9 +19,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from flatplay.atomic import atomic_path, write_npz
+from flatplay.atomic import atomic_path, check_output_file, write_npz
 from flatplay.envs.shapegrid import ShapeGridCore, ShapeGridParams
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
 from flatplay.images import read_image
 
 
@@ -173,7 +172,7 @@ def _positive_int(name: str, value: Any) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``flatplay register IMAGE``: register an image to the grid and write the grid's render
     (``--out PNG``) and/or its cells (``--npz``: ``cells``, ``values``)."""
-    parser = argparse.ArgumentParser(prog="flatplay register", description=main.__doc__.split("\n")[0])
+    parser = OneLineArgumentParser(prog="flatplay register", description=main.__doc__.split("\n")[0])
     parser.add_argument("image", help="image file (white strokes on black unless --invert)")
     parser.add_argument("--width", type=int, default=28)
     parser.add_argument("--height", type=int, default=28)
@@ -186,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="PNG of the registered grid (black on white)")
     parser.add_argument("--npz", help="write cells and values here")
     args = parser.parse_args(argv)
+    for flag, path in (("--out", args.out), ("--npz", args.npz)):
+        if path is not None:
+            check_output_file(path, flag)  # before the work, not after it
     reg = register(args.image, width=args.width, height=args.height, threshold_ratio=args.threshold_ratio,
                    skeletonize=args.skeletonize, invert=args.invert, max_objects=args.max_objects,
                    grey=args.grey, size=args.size)

@@ -31,7 +31,7 @@ import yaml
 from jsonargparse import ActionConfigFile, ArgumentParser, Namespace
 from tqdm import tqdm
 
-from flatplay import atomic
+from flatplay import atomic, short
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError
 from plan import config
@@ -108,6 +108,7 @@ def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
         raise _Exit(int(e.code or 0)) from None
     except argparse.ArgumentError as e:  # what jsonargparse raises for a bad value, key or file
         raise ConfigError(_first_line(e)) from None
+    short.apply("plan", ns)  # FLATPLAY_SHORT=1: the documented-commands test (flatplay.short)
     try:
         sections = {k: _plain(ns[k]) for k in SECTIONS}
         if ns.wandb is not None:

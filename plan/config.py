@@ -29,12 +29,12 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Callable, Literal, Optional
 
-from flatplay.envs import make_core
 from flatplay.errors import ConfigError, check
 from flatplay.rewards.closeness import Closeness
 from flatplay.rewards.regularity import Regularity
 from flatplay.rewards.semantics import SemanticsReward
 from flatplay.scorers import load_scorer
+from flatplay.scorers.fits import check_scorer_fits  # the fit check plan and compare share
 from plan.tracking import WandbConfig
 
 
@@ -162,33 +162,6 @@ def build_closeness(cfg: ClosenessConfig, ctx: BuildContext) -> Closeness:
     """The target is a named creation of the env (``core.creation_state``: Tangram's figures); an
     env without closeness points or named creations refuses it."""
     return Closeness(ctx.core, cfg.target, kind=cfg.kind, epsilon=cfg.epsilon)
-
-
-def check_scorer_fits(scorer: Any, core: Any, env_name: str) -> None:
-    """Refuse a scorer whose metadata does not fit the environment (ARCHITECTURE "Interfaces").
-
-    The metadata's render spec ``{"env", "params"}`` names the environment the model was trained on
-    and its render parameters; the env must be the same and draw images of the same size with the
-    same look (every render-relevant parameter equal).
-    """
-    meta = getattr(scorer, "meta", None) or {}
-    spec = meta.get("render")
-    if not spec:
-        return
-    trained_env = spec.get("env")
-    check(trained_env in (None, env_name),
-          f"reward.semantics.scorer was trained on {trained_env!r} renders but env.name is {env_name!r}")
-    if trained_env is None:
-        return
-    trained = make_core(trained_env, **(spec.get("params") or {}))
-    check(tuple(trained.image_shape) == tuple(core.image_shape),
-          f"reward.semantics.scorer expects {trained.image_shape[0]}x{trained.image_shape[1]} renders but the env "
-          f"draws {core.image_shape[0]}x{core.image_shape[1]} (env.params differ from the scorer's render spec)")
-    mine, theirs = core.params_dict(), trained.params_dict()
-    for key in core.render_params:
-        if key in mine and key in theirs and mine[key] != theirs[key]:
-            raise ConfigError(f"env.params.{key} is {mine[key]!r} but the scorer was trained on renders with "
-                              f"{key}={theirs[key]!r}")
 
 
 @dataclass(frozen=True)
@@ -354,6 +327,7 @@ def validate(cfg: PlanConfig) -> None:
     check(run.animation_fps >= 1, f"run.animation_fps must be >= 1 (frames per second), got {run.animation_fps}")
     check(run.reward_threshold is None or not math.isnan(run.reward_threshold),
           "run.reward_threshold must be a number or null, got nan")
+    check(isinstance(run.judge, bool), f"run.judge must be true or false, got {run.judge!r}")
     # each planner value on its own first, so that a bad value is blamed, not its neighbour
     for name, (ok, rule) in PLANNER_RULES.items():
         value = getattr(cfg.planner, name)

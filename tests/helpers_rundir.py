@@ -19,7 +19,7 @@ CONFIG = {
     "env": {"name": "shapegrid", "params": {"width": 10, "height": 10, "n_pixels": 6, "size": 4}},
     "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
     "planner": {"horizon": 4, "n_trajectories": 24, "elites_size": 5, "n_inner_iterations": 2},
-    "run": {"max_steps": 4, "seed": 3, "cache": True, "animation_frames": 8},
+    "run": {"max_steps": 4, "seed": 3, "cache": True, "animation_frames": 8, "judge": False},
 }
 CMD = [sys.executable, "-m", "flatplay.cli", "plan"]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -39,7 +39,7 @@ def write_config(tmp_path, semantics, regularity_weight=0.5, grid=SMALL_GRID, ma
     cfg = {"env": {"name": "shapegrid", "params": dict(grid)},
            "reward": {"semantics": semantics,
                       "regularity": {"weight": regularity_weight, "params": {"precision": 1}}},
-           "planner": dict(TINY_PLANNER), "run": {"max_steps": max_steps, "seed": 0, **run}}
+           "planner": dict(TINY_PLANNER), "run": {"max_steps": max_steps, "seed": 0, "judge": False, **run}}
     path = tmp_path / "cfg.yaml"
     path.write_text(yaml.safe_dump(cfg))
     return path, cfg
@@ -206,7 +206,7 @@ def test_hooks_see_every_step_of_every_seed(tmp_path):
     path = tmp_path / "cfg.yaml"
     path.write_text(yaml.safe_dump({"env": {"name": "shapegrid", "params": SMALL_GRID},
                                     "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
-                                    "planner": TINY_PLANNER, "run": {"max_steps": 2}}))
+                                    "planner": TINY_PLANNER, "run": {"max_steps": 2, "judge": False}}))
     events = []
     code = plan_main(["--config", str(path), "--out", str(tmp_path / "runs"), "--seeds", "0,1"],
                      on_start=[lambda d: events.append(("start", d.name))],
@@ -260,7 +260,7 @@ def test_register_term_adds_a_term_to_config_cli_and_free_play(tmp_path, registe
     path = tmp_path / "cfg.yaml"
     path.write_text(yaml.safe_dump({"env": {"name": "shapegrid", "params": SMALL_GRID},
                                     "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
-                                    "planner": TINY_PLANNER, "run": {"max_steps": 3}}))
+                                    "planner": TINY_PLANNER, "run": {"max_steps": 3, "judge": False}}))
     def stop(record, state):
         if record["step"] == 1:
             raise KeyboardInterrupt

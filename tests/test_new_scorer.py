@@ -121,7 +121,7 @@ def test_flatplay_plan(tmp_path):
     cfg = {"env": {"name": "shapegrid", "params": dict(GRID)},
            "reward": {"semantics": {"weight": 1.0, "scorer": str(path)}},
            "planner": {"horizon": 2, "n_trajectories": 8, "elites_size": 2, "n_inner_iterations": 1},
-           "run": {"max_steps": 2, "seed": 0}}
+           "run": {"max_steps": 2, "seed": 0, "judge": False}}
     (tmp_path / "cfg.yaml").write_text(yaml.safe_dump(cfg))
     assert plan_main(["--config", str(tmp_path / "cfg.yaml"), "--out", str(tmp_path / "run")]) == 0
     records = [json.loads(line) for line in (tmp_path / "run" / "steps.jsonl").read_text().splitlines()]

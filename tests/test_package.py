@@ -67,3 +67,14 @@ def test_atomic_write_replaces_whole_file_with_usual_mode(tmp_path):
     os.umask(mask)
     assert (path.stat().st_mode & 0o777) == (0o666 & ~mask)
     assert [p.name for p in tmp_path.iterdir()] == ["out.json"]  # no temporary file left behind
+
+
+def test_help_of_every_command_needs_no_torch():
+    """`flatplay X --help` answers within a second (issue 16): importing a command's module for its help
+    must not import torch or Lightning, which take seconds to load."""
+    code = ("import sys, importlib; from flatplay.cli import COMMANDS; "
+            "[importlib.import_module(m) for m in ('train.cli', 'train.export', 'flatplay.cli')]; "
+            "print(sorted(k for k in ('torch', 'lightning') if k in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

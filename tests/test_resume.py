@@ -21,7 +21,7 @@ CONFIG = {
     "env": {"name": "shapegrid", "params": {"width": 10, "height": 10, "n_pixels": 6, "size": 4}},
     "reward": {"regularity": {"weight": 1.0, "params": {"precision": 1}}},
     "planner": {"horizon": 4, "n_trajectories": 24, "elites_size": 5, "n_inner_iterations": 2},
-    "run": {"max_steps": 8, "seed": 3},
+    "run": {"max_steps": 8, "seed": 3, "judge": False},
 }
 
 

@@ -267,15 +267,15 @@ def test_sigterm_and_ctrl_c_stop_resumably_with_one_line(tmp_path, sig, status, 
     cfg = tmp_path / "cfg.yaml"
     cfg.write_text(yaml.safe_dump(data))
     out = tmp_path / "cut"
-    proc = subprocess.Popen(CMD + ["--config", str(cfg), "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=ENV)
+    proc = subprocess.Popen(CMD + ["--config", str(cfg), "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=ENV)  # bytes: text mode would turn the bar's \r into \n
     steps = out / "steps.jsonl"
     deadline = time.monotonic() + 120
     while (not steps.exists() or len(steps.read_text().splitlines()) < 2) and proc.poll() is None:
         assert time.monotonic() < deadline
         time.sleep(0.02)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
+    err = proc.communicate(timeout=120)[1].decode()
     assert proc.returncode == status, err
     assert "Traceback" not in err
     said = visible_lines(err)

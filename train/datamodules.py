@@ -34,8 +34,8 @@ from flatplay.data.scrambled import scrambled_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
-from flatplay.figures import (augment_figure, displace_pieces, figure_names, figure_state, jitter_pieces,
-                              mirror_figure, piece_area_fractions, place_figure)
+from flatplay.figures import (augment_figure, displace_pieces, figure_bounds, figure_names, figure_state,
+                              jitter_pieces, mirror_figure, piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
 from train.resume import SeededShuffle
@@ -217,7 +217,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         partial_size: figures with pieces missing or displaced, made from the training split
             (``labelled="figures"``): ``k`` of 1..``partial_max_pieces`` pieces are removed (not
             drawn) or moved to random free places (:func:`flatplay.figures.displace_pieces`), one or
-            the other with probability 1/2; the target is ``w * onehot + (1 - w) * uniform`` with
+            the other with probability 1/2; a displaced piece lands anywhere in the canvas or, half
+            the time, near the figure (within ``partial_near`` canvas units of its bounding box;
+            with k = 7 that is a compact heap of pieces that is no figure); the target is ``w * onehot + (1 - w) * uniform`` with
             ``w = (1 - a) ** partial_power`` and ``a`` the share of the figure's area the ``k`` pieces
             cover. Trained like the random renders (cross-entropy to the target, no entropy term).
         background_size: renders of an (almost) empty canvas (0 to ``background_pieces`` pieces at
@@ -238,7 +240,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                  batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200,
                  mirror: bool = False, max_scale: float = 0.0, piece_jitter: float = 0.0,
                  piece_jitter_rotation: float = 0.0, partial_size: int = 0, partial_max_pieces: int = 3,
-                 partial_power: float = 2.0, background_size: int = 0, background_pieces: int = 2):
+                 partial_power: float = 2.0, partial_near: float = 0.1, background_size: int = 0, background_pieces: int = 2):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
@@ -246,7 +248,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         check(piece_jitter >= 0 and piece_jitter_rotation >= 0,
               f"piece_jitter and piece_jitter_rotation must be >= 0, got {piece_jitter}, {piece_jitter_rotation}")
         check(partial_size >= 0, f"partial_size must be >= 0, got {partial_size}")
-        check(1 <= partial_max_pieces <= 6, f"partial_max_pieces must lie in 1..6, got {partial_max_pieces}")
+        check(1 <= partial_max_pieces <= 7, f"partial_max_pieces must lie in 1..7, got {partial_max_pieces}")
+        check(partial_near >= 0, f"partial_near must be >= 0, got {partial_near}")
         check(partial_power > 0, f"partial_power must be > 0, got {partial_power}")
         check(background_size >= 0, f"background_size must be >= 0, got {background_size}")
         check(0 <= background_pieces <= 7, f"background_pieces must lie in 0..7, got {background_pieces}")
@@ -410,10 +413,14 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         for i, j in enumerate(pick):
             k = int(rng.integers(1, h.partial_max_pieces + 1))
             pieces = rng.choice(7, size=k, replace=False)
-            if rng.random() < 0.5:
+            if rng.random() < 0.5 and k < 7:
                 keep.append(tuple(int(p) for p in np.setdiff1d(np.arange(7), pieces)))
             else:
-                out[i] = displace_pieces(out[i], rng, pieces)
+                box = None
+                if rng.random() < 0.5:
+                    low, high = figure_bounds(out[i])
+                    box = (*(low - h.partial_near), *(high + h.partial_near))
+                out[i] = displace_pieces(out[i], rng, pieces, box)
                 keep.append(None)
             w = (1.0 - float(area[pieces].sum())) ** h.partial_power
             targets[i] = (1.0 - w) / width

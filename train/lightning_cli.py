@@ -9,7 +9,10 @@ and the run directory / checkpoint path printed at the start / end of ``fit``.
 
 from __future__ import annotations
 
+import logging
+import logging.handlers
 import os
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -23,8 +26,61 @@ from train.cli import SUBCOMMANDS
 DETERMINISTIC_THREADS = 1
 
 
+class StartupOutput:
+    """Lightning's start-up messages (the seed it set, warnings) held back until the arguments, the
+    checkpoint and the data are known to be good (:meth:`release`, called before the Trainer is
+    made): a user mistake found before that is the only line printed; otherwise the same lines
+    appear in the same order. Only the handlers Lightning put on its own loggers are held."""
+
+    LOGGERS = ("lightning.pytorch", "lightning.fabric")
+
+    def __init__(self) -> None:
+        self._held: list[tuple[logging.Logger, logging.Handler, logging.handlers.MemoryHandler]] = []
+        self._catch: warnings.catch_warnings | None = None
+        self._warned: list[warnings.WarningMessage] = []
+
+    def __enter__(self) -> "StartupOutput":
+        for name in self.LOGGERS:
+            logger = logging.getLogger(name)
+            for handler in list(logger.handlers):
+                memory = logging.handlers.MemoryHandler(10 ** 6, flushLevel=logging.CRITICAL + 1, target=handler,
+                                                        flushOnClose=False)
+                logger.removeHandler(handler)
+                logger.addHandler(memory)
+                self._held.append((logger, handler, memory))
+        self._catch = warnings.catch_warnings(record=True)
+        self._warned = self._catch.__enter__()
+        return self
+
+    def release(self, show: bool = True) -> None:
+        """Print what was held (``show``: the warnings, then the log lines) and let Lightning print
+        directly again; idempotent."""
+        if self._catch is not None:
+            self._catch.__exit__(None, None, None)
+            self._catch = None
+            for w in self._warned if show else []:
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        for logger, handler, memory in self._held:
+            if show:
+                memory.flush()
+            logger.removeHandler(memory)
+            logger.addHandler(handler)
+        self._held = []
+
+    def __exit__(self, kind, value, traceback) -> None:
+        from jsonargparse import ArgumentError
+
+        from flatplay.errors import FlatplayError
+
+        self.release(show=not isinstance(value, (FlatplayError, ArgumentError)))
+
+
 class TrainCLI(LightningCLI):
     """LightningCLI with flatplay's defaults (see the module docstring)."""
+
+    def __init__(self, *args, startup: StartupOutput | None = None, **kwargs) -> None:
+        self.startup = startup  # released once the data are known to be good (instantiate_trainer)
+        super().__init__(*args, **kwargs)
 
     def add_arguments_to_parser(self, parser) -> None:
         from lightning.pytorch.callbacks import ModelCheckpoint
@@ -52,9 +108,11 @@ class TrainCLI(LightningCLI):
         checkpoint file when last == latest (no monitor: ``save_last="link"``)."""
         import torch
 
+        from flatplay import short
         from flatplay.errors import ConfigError
 
         config = self.config[self.subcommand] if self.subcommand else self.config
+        short.apply("train", config)  # FLATPLAY_SHORT=1: the documented-commands test (flatplay.short)
         threads = config.get("threads")
         if threads is None and config.trainer.get("deterministic") not in (None, False):
             threads = DETERMINISTIC_THREADS
@@ -87,6 +145,12 @@ class TrainCLI(LightningCLI):
 
         from train.checkpoint_io import AtomicCheckpointIO
 
+        if self.subcommand == "fit" and self.datamodule is not None:
+            # the DataModules' setup is idempotent: a data mistake (labels outside the classes, a
+            # damaged file) is one line before the Trainer, the run directory or config.yaml exist
+            self.datamodule.setup("fit")
+        if self.startup is not None:
+            self.startup.release()
         trainer = super().instantiate_trainer(**kwargs)
         if type(trainer.strategy.checkpoint_io) is TorchCheckpointIO:  # the user chose none of their own
             trainer.strategy.checkpoint_io = AtomicCheckpointIO()
@@ -95,11 +159,6 @@ class TrainCLI(LightningCLI):
         return trainer
 
     def before_fit(self) -> None:
-        """Prepare the data before ``fit`` starts (the DataModules' ``setup`` is idempotent): a data
-        mistake (labels outside the classes, a damaged file) is one line before the run directory
-        and its config.yaml are written; then print where the run goes."""
-        if self.datamodule is not None:
-            self.datamodule.setup("fit")
         if self.trainer.is_global_zero:
             import torch
 
@@ -171,7 +230,7 @@ def _shown(path: str | None) -> str:
     return path if os.path.isabs(path) else f"{path} (relative to {os.getcwd()})"
 
 
-def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
+def make_cli(argv: list[str], run: bool = True, startup: StartupOutput | None = None) -> LightningCLI:
     from jsonargparse import lazy_instance
     from lightning.pytorch.loggers import CSVLogger
 
@@ -186,7 +245,7 @@ def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
                 "callbacks": [RngStateCallback()]}
     # exit_on_error=False (every parser): a parse error is raised, and run() reports it as one line
     quiet = {"exit_on_error": False}
-    return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run,
+    return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run, startup=startup,
                     trainer_defaults=defaults, save_config_kwargs={"overwrite": True},
                     parser_kwargs={"prog": "flatplay train", **quiet, **{name: quiet for name in SUBCOMMANDS}})
 
@@ -194,11 +253,9 @@ def make_cli(argv: list[str], run: bool = True) -> LightningCLI:
 def run(argv: list[str]) -> None:
     """Run ``flatplay train`` with ``argv`` (a subcommand first). A parse error (an unknown option or
     class_path, a bad value, a config file that is not YAML) is a one-line FlatplayError."""
-    import warnings
-
     from jsonargparse import ArgumentError
 
-    from flatplay.errors import ConfigError
+    from flatplay.errors import ConfigError, argument_error_line
 
     check_config_files(argv)
     # Lightning 2.6 calls jsonargparse APIs that jsonargparse 4.49+ deprecates: not the user's concern
@@ -206,22 +263,10 @@ def run(argv: list[str]) -> None:
     with warnings.catch_warnings():  # flatplay passes its own argv on purpose
         warnings.filterwarnings("ignore", message=".*args parameter is intended.*")
         try:
-            make_cli(argv)
+            with StartupOutput() as startup:
+                make_cli(argv, startup=startup)
         except ArgumentError as e:
-            raise ConfigError(one_line(str(e))) from None
-
-
-# lines of jsonargparse's messages that say nothing about the mistake itself
-_NOISE = ("Does not validate against any of the Union subtypes", "Subtypes:", "Errors:", "Given value type:",
-          "Given value:", "Expected a <class 'NoneType'>", "tip: For details", "Expected a path but")
-
-
-def one_line(message: str) -> str:
-    """jsonargparse's multi-line parse error as one line: the key and the innermost problem."""
-    lines = [ln.strip().lstrip("- ").strip() for ln in message.strip().splitlines()]
-    kept = [ln for ln in lines if ln and not ln.startswith(_NOISE)]
-    text = " ".join(kept) or "invalid arguments"
-    return text if len(text) <= 400 else text[:397] + "..."
+            raise ConfigError(argument_error_line(str(e))) from None
 
 
 def check_config_files(argv: list[str]) -> None:

@@ -26,14 +26,14 @@ from typing import Any
 import numpy as np
 
 from flatplay import atomic
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
 from flatplay.images import read_image
 from flatplay.rewards.semantics import DEFAULT_BASELINE, SemanticsReward, is_embedding_scorer
 from flatplay.scorers import PRECISIONS, load_scorer
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="flatplay score", description=(
+    p = OneLineArgumentParser(prog="flatplay score", description=(
         "Score images with a reward model: per image the distribution over the categories, the "
         "normalised entropy and the top class."))
     p.add_argument("spec", help="reward model: a .ckpt/.safetensors file, openclip:MODEL:PRETRAINED, "

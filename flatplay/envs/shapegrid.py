@@ -476,7 +476,7 @@ class ShapeGridCore(EnvCore):
 
     def block_sums(self, states: np.ndarray, kh: int, kw: int) -> np.ndarray:
         """Integer sums over every ``kh x kw`` pixel block of the render and its 3 channels,
-        ``int64 [..., height*size/kh, width*size/kw]``, computed from the cells without drawing.
+        ``int32 [..., height*size/kh, width*size/kw]``, computed from the cells without drawing.
 
         Equal in value to :func:`flatplay.scorers.preprocess.block_sums` of :meth:`render` (the
         cells are the pixels: with ``kh = kw = size`` it is one sum per cell, what a flatnet on the
@@ -498,19 +498,20 @@ class ShapeGridCore(EnvCore):
         gh, gw = math.gcd(s, int(kh)), math.gcd(s, int(kw))  # sub-blocks tiling both cells and blocks
         qh, qw = s // gh, s // gw  # sub-blocks per cell side
         area = gh * gw
-        covered = self._sprite.reshape(qh, gh, qw, gw).sum(axis=(1, 3), dtype=np.int64)  # [qh, qw]
-        fine = np.full((len(cells), p.height, qh, p.width, qw), 3 * area * bg, dtype=np.int64)
+        covered = self._sprite.reshape(qh, gh, qw, gw).sum(axis=(1, 3), dtype=np.int32)  # [qh, qw]
+        fine = np.full((len(cells), p.height, qh, p.width, qw), 3 * area * bg, dtype=np.int32)
         b = np.repeat(np.arange(len(cells)), self.n)
         x, y = cells[..., 0].ravel(), cells[..., 1].ravel()
         values = self.values(states)
         if values is None:
             fine[b, y, :, x, :] = 3 * (covered * (255 - bg) + (area - covered) * bg)
         else:  # the grey levels exactly as render_cells draws them
-            level = np.rint(255.0 * np.clip(values.reshape(-1), 0, 1)).astype(np.int64)
+            level = np.rint(255.0 * np.clip(values.reshape(-1), 0, 1)).astype(np.int32)
             level = (255 - level) if p.invert else level
             fine[b, y, :, x, :] = 3 * (covered[None] * level[:, None, None] + (area - covered)[None] * bg)
         ph, pw = int(kh) // gh, int(kw) // gw  # sub-blocks per block side
-        out = fine.reshape(len(cells), p.height * qh // ph, ph, p.width * qw // pw, pw).sum(axis=(2, 4))
+        out = fine.reshape(len(cells), p.height * qh // ph, ph, p.width * qw // pw, pw)
+        out = out[:, :, 0, :, 0] if ph == pw == 1 else out.sum(axis=(2, 4), dtype=np.int32)
         return out.reshape(batch + out.shape[1:])
 
     def entities(self, states: np.ndarray, kind: str | None = None) -> np.ndarray:

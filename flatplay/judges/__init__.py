@@ -95,11 +95,11 @@ def judge(core: Any, states: np.ndarray) -> Verdicts:
 def summary_verdict(core: Any, state: np.ndarray, top_class: str | None = None) -> dict[str, Any] | None:
     """The judge's verdict on one state ``[D]`` (a run's final state) as plain JSON data, or None
     where the env has no judge: ``{"judge", "category", "score", "recognized", "threshold",
-    "agreed"}``. ``agreed``: the reward model's ``top_class`` is recognized (None without one).
+    "agreed"}`` (``threshold`` None where calibration found none: nothing is recognized). ``agreed``: the reward model's ``top_class`` is recognized (None without one).
     What free play writes into ``summary.json["judge"]`` and ``flatplay judge`` reports."""
     found = judge_for(core)
     if found is None:
         return None
     verdict = found.judge(np.asarray(state, dtype=np.float64)[None])
     agreed = None if top_class is None else bool(verdict.recognizes([top_class])[0])
-    return {"judge": found.kind, **verdict.record(0), "threshold": found.threshold, "agreed": agreed}
+    return {"judge": found.kind, **verdict.record(0), "threshold": found.plain_threshold(), "agreed": agreed}

@@ -128,9 +128,13 @@ class Judge(abc.ABC):
         best = s.argmax(1)
         return best, s[np.arange(len(s)), best]
 
+    def plain_threshold(self) -> float | None:
+        """The threshold as JSON data: None while it is nan (nothing is recognized)."""
+        return self.threshold if math.isfinite(self.threshold) else None
+
     def describe(self) -> dict[str, Any]:
         """The judge as plain JSON data (for summaries and reports)."""
-        out = {"judge": self.kind, "threshold": self.threshold, "categories": list(self.categories)}
+        out = {"judge": self.kind, "threshold": self.plain_threshold(), "categories": list(self.categories)}
         if self.calibration is not None:
             out["calibration"] = {k: v for k, v in self.calibration.items() if k != "key"}
         return out
@@ -145,7 +149,9 @@ def youden_threshold(true_scores: np.ndarray, true_correct: np.ndarray,
     ``>= t``, FPR the share of random arrangements with score ``>= t``. Every ``t`` between two
     consecutive observed scores gives the same rates; among the optimal ones the midpoint of the first
     range of optimal thresholds is returned (for separated sets: halfway between the best random arrangement and
-    the worst correctly judged true creation).
+    the worst correctly judged true creation). Where no threshold does better than recognizing nothing
+    (``J <= 0``: the judge cannot tell creations from random arrangements, e.g. on a 4 x 1 grid) the
+    threshold is ``nan``: nothing is recognized.
     """
     true_scores = np.asarray(true_scores, dtype=np.float64)
     true_correct = np.asarray(true_correct, dtype=bool)
@@ -157,6 +163,8 @@ def youden_threshold(true_scores: np.ndarray, true_correct: np.ndarray,
     tpr = (len(hits) - np.searchsorted(np.sort(hits), cand, "left")) / len(true_scores)
     fpr = (len(random_scores) - np.searchsorted(np.sort(random_scores), cand, "left")) / len(random_scores)
     j = tpr - fpr
+    if j.max() <= 1e-12:
+        return float("nan"), 0.0
     best = j >= j.max() - 1e-12
     lo = int(np.argmax(best))
     hi = lo

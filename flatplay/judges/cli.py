@@ -23,8 +23,9 @@ def line(result: dict[str, Any]) -> str:
     """One human-readable line for one judged run."""
     f = result["final"]
     seen = f"recognized as {f['category']!r}" if f["recognized"] else f"not recognized (closest {f['category']!r})"
-    text = (f"{result['run']}: judge ({result['judge']}) {seen}, score {f['score']:.3f} "
-            f"(threshold {result['threshold']:.3f})")
+    threshold = result["threshold"]
+    bar = "no threshold: calibration found none" if threshold is None else f"threshold {threshold:.3f}"
+    text = f"{result['run']}: judge ({result['judge']}) {seen}, score {f['score']:.3f} ({bar})"
     if result["top_class"] is None:
         return text + "; the run records no reward-model top class"
     prob = result.get("top_prob")

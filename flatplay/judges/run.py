@@ -72,7 +72,7 @@ def judge_run(run_dir: str | Path, every: int | None = None) -> dict[str, Any]:
     agreed = None if top["top_class"] is None else bool(verdicts.recognizes(
         [None] * (len(picked) - 1) + [top["top_class"]])[-1])
     out: dict[str, Any] = {"run": str(path), "env": core.name, "judge": judge.kind,
-                           "threshold": judge.threshold, "judge_categories": list(judge.categories),
+                           "threshold": judge.plain_threshold(), "judge_categories": list(judge.categories),
                            "steps": last, "final": final, **top, "top_class_from": where, "agreed": agreed}
     if every is not None:
         classes = steps_top_classes(path)

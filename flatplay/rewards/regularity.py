@@ -47,7 +47,7 @@ def relations(entities: np.ndarray, bidirectional: bool = False) -> np.ndarray:
         i, j = np.nonzero(~np.eye(n, dtype=bool))
     else:
         i, j = np.triu_indices(n, k=1)
-    d = x[..., i, :] - x[..., j, :]
+    d = np.take(x, i, axis=-2) - np.take(x, j, axis=-2)  # (np.take: several times faster than x[..., i, :])
     return d if bidirectional else np.abs(d)
 
 
@@ -166,13 +166,53 @@ def rair(
     check(x.ndim >= 2, f"rair: entities must have shape [..., n, d], got shape {x.shape}")
     check(bool(np.all(np.isfinite(x))), "rair: entities must be finite numbers")
     check(radius is None or radius > 0, f"rair: radius must be positive or None, got {radius!r}")
-    d = relations(x, bidirectional)
-    mask = None if radius is None else np.sum(d * d, axis=-1) < radius * radius
-    h, _ = multiset_entropy(discretize(d, precision, granularity), mask)
-    if normalize:
+    _check_resolution(precision, granularity)
+    fast = _integer_entropy(x, precision, granularity, bidirectional) if radius is None else None
+    if fast is not None:
+        h, m = fast
+    else:
+        d = relations(x, bidirectional)
+        mask = None if radius is None else np.sum(d * d, axis=-1) < radius * radius
+        h, _ = multiset_entropy(discretize(d, precision, granularity), mask)
         m = d.shape[-2]
+    if normalize:
         h = h / np.log(m) if m > 1 else np.zeros_like(h)
     return 0.0 - h  # (no -0.0 in logs)
+
+
+def _integer_entropy(x: np.ndarray, precision: float, granularity: float,
+                     bidirectional: bool) -> tuple[np.ndarray, int] | None:
+    """``(H [...], m)`` of (2.27) for integer entities at unit resolution (``precision ==
+    granularity``, e.g. ShapeGridWorld cells), else None. The bins are then the integer relations
+    themselves (``floor(d + 1e-9) == d``), so they are computed in int32 and keyed with the same
+    mixed radix over the observed ranges as :func:`_exact_scalar_keys`: the same runs in the same
+    order, hence the same entropies bit for bit, in about half the time of the float path."""
+    if precision / granularity != 1.0 or x.shape[-2] < 2 or x.size == 0:
+        return None
+    if not (float(x.max()) - float(x.min()) < 2.0**14 and abs(float(x.max())) < 2.0**30
+            and abs(float(x.min())) < 2.0**30):
+        return None
+    xi = x.astype(np.int32)
+    if not np.array_equal(xi, x):
+        return None
+    batch, (n, dim) = x.shape[:-2], x.shape[-2:]
+    b = int(np.prod(batch, dtype=np.int64))
+    i, j = np.nonzero(~np.eye(n, dtype=bool)) if bidirectional else np.triu_indices(n, k=1)
+    xi = xi.reshape(b, n, dim)
+    d = np.take(xi, i, axis=1) - np.take(xi, j, axis=1)  # int32 [b, m, dim]
+    if not bidirectional:
+        np.abs(d, out=d)
+    cols = d.reshape(-1, dim)
+    lo = [int(cols[:, k].min()) for k in range(dim)]
+    spans = [int(cols[:, k].max()) - lo[k] + 1 for k in range(dim)]
+    key = (d[..., 0] - lo[0]).astype(np.int64 if np.prod([float(v) for v in spans]) >= 2**31 else np.int32)
+    for k in range(1, dim):
+        key = key * spans[k] + (d[..., k] - lo[k])
+    m = d.shape[1]
+    run_owner, runs = _runs_of_scalars(key, None)
+    p = runs / np.full(b, float(m))[run_owner]  # exactly multiset_entropy's (2.27)
+    h = -np.bincount(run_owner, weights=p * np.log(p), minlength=b) + 0.0
+    return h.reshape(batch), m
 
 
 def _check_resolution(precision: Any, granularity: Any) -> None:

@@ -206,6 +206,7 @@ class SemanticsReward:
         self.tau = self._resolve_tau(tau)
         self._image_baseline_embedding: np.ndarray | None = None
         self._state_logits: Any = None  # states -> logits, set by bind() when the scorer reads states
+        self._dedupe_images = True  # bind(core) turns the scorer's duplicate search off (states are deduped)
 
         if self.embedding:
             self._init_embedding(categories, prefix, suffix, post_suffix, baseline, baseline_mode,
@@ -276,14 +277,18 @@ class SemanticsReward:
             self._image_baseline_embedding = self._embed(load_image(image_baseline)[None])[0]
 
     # --- the env it scores ------------------------------------------------------------------------
-    def bind(self, core: Any) -> None:
+    def bind(self, core: Any | None) -> None:
         """Score states of ``core`` (called once by :class:`flatplay.rewards.total.TotalReward`).
 
         A classifier whose scorer offers ``state_logits(core)`` (a function ``states -> logits``
         equal to ``logits(core.render(states))`` that draws nothing) then scores states directly
-        and :attr:`needs_images` turns False; CLIP scorers and ``image_operation`` keep images."""
+        and :attr:`needs_images` turns False; CLIP scorers and ``image_operation`` keep images.
+        Once bound, an embedding scorer is not asked to search its images for duplicates again
+        (``embed_images(..., dedupe=False)``): TotalReward scores distinct states only. ``core=None``:
+        back to scoring renders, with the scorer's own dedupe."""
         self._state_logits = None
-        if self.embedding or self.image_operation is not None:
+        self._dedupe_images = core is None
+        if core is None or self.embedding or self.image_operation is not None:
             return
         make = getattr(self.scorer, "state_logits", None)
         self._state_logits = make(core) if callable(make) else None
@@ -319,7 +324,9 @@ class SemanticsReward:
         return images
 
     def _embed(self, images: np.ndarray) -> np.ndarray:
-        return np.asarray(self.scorer.embed_images(self._prepare(images)), dtype=np.float64)
+        if self._dedupe_images or not getattr(self.scorer, "dedupes_images", False):
+            return np.asarray(self.scorer.embed_images(self._prepare(images)), dtype=np.float64)
+        return np.asarray(self.scorer.embed_images(self._prepare(images), dedupe=False), dtype=np.float64)
 
     def similarities(self, images: np.ndarray) -> np.ndarray:
         """The regularized similarity (2.22) ``Lambda [N, K]`` of every image and prompt."""

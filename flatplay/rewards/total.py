@@ -31,7 +31,6 @@ end an episode).
 
 from __future__ import annotations
 
-import itertools
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -97,10 +96,12 @@ class TotalReward:
     :attr:`SemanticsReward.chunk_size`, else 256). ``timings`` counts the seconds the calling
     thread spent on (or waited for) each stage, so they add up to at most the elapsed time;
     ``hidden`` the seconds of each stage done in the background while the model ran.
+    ``state_paths=False`` tells the terms no core (``bind(None)``), so every model scores renders
+    (the path before issue 15; benchmarks compare the two).
     """
 
     def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False, *,
-                 overlap: bool = True, chunk: int | None = None):
+                 overlap: bool = True, chunk: int | None = None, state_paths: bool = True):
         check(isinstance(terms, Mapping) and len(terms) > 0,
               "reward: terms must be a non-empty mapping {name: Weighted(term, weight, schedule)}")
         for name, entry in terms.items():
@@ -117,7 +118,7 @@ class TotalReward:
         self.terms: dict[str, Any] = {name: w.term for name, w in terms.items()}
         for term in self.terms.values():
             if callable(getattr(term, "bind", None)):
-                term.bind(core)
+                term.bind(core if state_paths else None)
         self.image_terms = [name for name in self.names if getattr(self.terms[name], "needs_images", False)]
         self.needs_images = bool(self.image_terms)
         # model terms (a reward model or images) run in the calling thread; light terms beside them
@@ -130,6 +131,7 @@ class TotalReward:
         self._pool = ThreadPoolExecutor(2, thread_name_prefix="flatplay-reward") if self.overlap else None
         self.cache_enabled = bool(cache)
         self.cache: dict[bytes, np.ndarray] = {}
+        self._order: list[bytes] = []  # the cache's keys in insertion order (cache_arrays slices it)
         self.reset_counters()
 
     # episode ---------------------------------------------------------------------------------------
@@ -141,6 +143,7 @@ class TotalReward:
         for term in self.terms.values():
             term.reset(initial_state, image)
         self.cache.clear()
+        self._order = []
 
     def reset_counters(self) -> None:
         self.n_evaluations = 0
@@ -243,7 +246,9 @@ class TotalReward:
             values[todo] = self.score(states[first[todo]])
             self.n_unique += len(todo)
             if self.cache_enabled:  # rows of a fresh copy, inserted in key order as before
-                self.cache.update(zip([uniq_keys[u] for u in todo], values[todo]))
+                new = [uniq_keys[u] for u in todo]
+                self.cache.update(zip(new, values[todo]))
+                self._order.extend(new)
         return values[inverse]
 
     def total(self, states: np.ndarray, t: int) -> np.ndarray:
@@ -274,7 +279,9 @@ class TotalReward:
     def cache_arrays(self, start: int = 0) -> dict[str, np.ndarray]:
         """The cache entries from the ``start``-th on, in insertion order (dicts keep it), so that a
         run directory can persist only what each step added."""
-        keys = list(itertools.islice(self.cache, start, None))
+        if len(self._order) != len(self.cache):  # the dict was changed from outside: its own order
+            self._order = list(self.cache)
+        keys = self._order[start:]
         if not keys:
             return {"cache_keys": np.zeros(0, dtype="S1"), "cache_values": np.zeros((0, len(self.names)))}
         return {"cache_keys": np.array(keys, dtype=f"S{max(len(k) for k in keys)}"),
@@ -292,6 +299,7 @@ class TotalReward:
         width = len(self.core.key(np.zeros((1, self.core.state_dim)))[0].tobytes())
         # numpy "S" strings drop trailing NUL bytes; pad back to the key width
         self.cache = {bytes(k).ljust(width, b"\0"): np.asarray(v, dtype=np.float64) for k, v in zip(keys, values)}
+        self._order = list(self.cache)
 
 
 def _concat(name: str, chunks: list[dict[str, Any]]) -> dict[str, Any]:

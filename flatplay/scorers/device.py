@@ -127,8 +127,10 @@ class Runner:
         return x.contiguous(memory_format=torch.channels_last) if x.ndim == 4 else x
 
     @torch.inference_mode()
-    def run(self, prepare: Callable[[Any], torch.Tensor], items: Any, n: int, out_shape: Iterable[int]) -> np.ndarray:
-        """The network's float32 outputs for ``n`` items, ``batch_size`` at a time."""
+    def run(self, prepare: Callable[[Any], torch.Tensor], items: Any, n: int,
+            out_shape: Iterable[int] = ()) -> np.ndarray:
+        """The network's float32 outputs for ``n`` items, ``batch_size`` at a time (``out_shape``:
+        the shape of one output, for ``n = 0``)."""
         outs = []
         with low_precision(self.device, self.dtype):
             for start in range(0, n, self.batch_size):

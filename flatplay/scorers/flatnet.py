@@ -30,7 +30,7 @@ from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.checkpoint import check_normalization, check_weights_fit
 from flatplay.scorers.device import Runner, resolve_batch_size
 from flatplay.scorers.kinds import LoadOptions, torch_dtype
-from flatplay.scorers.preprocess import flatnet_input_from_sums, to_flatnet_tensor
+from flatplay.scorers.preprocess import FlatnetLevels, to_flatnet_tensor
 
 
 def _flat_features(features: nn.Sequential, input_size: int) -> int:
@@ -184,9 +184,10 @@ class FlatnetScorer:
         if h % oh or w % ow:
             return None
         kh, kw = h // oh, w // ow
+        levels = FlatnetLevels(kh, kw, self.mean, self.std)  # == flatnet_input_from_sums, by table
 
         def prepare(states: np.ndarray) -> torch.Tensor:
-            return flatnet_input_from_sums(core.block_sums(states, kh, kw), kh, kw, self.mean, self.std)
+            return levels(core.block_sums(states, kh, kw))
 
         def state_logits(states: np.ndarray) -> np.ndarray:
             states = np.asarray(states, dtype=np.float64)

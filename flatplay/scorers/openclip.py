@@ -7,10 +7,14 @@ the temperature). It is fast where planning needs it (Appendix F.2):
 
 * renders go through :func:`~flatplay.scorers.preprocess.to_clip_tensor` (no PIL; no resize when
   the render already has the model's input size);
-* identical images in a batch (rejected moves, repeated states) are embedded once;
+* identical images in a batch (rejected moves, repeated states) are embedded once (``dedupe``;
+  free play's :class:`~flatplay.rewards.total.TotalReward` dedupes states itself and turns it off);
 * text embeddings are computed once per prompt and cached;
-* inputs larger than ``batch_size`` are run in chunks; ``precision`` is ``fp32``, ``bf16`` or
-  ``fp16`` (open_clip's low-precision weights with matching inputs).
+* inputs larger than ``batch_size`` are run in chunks (:class:`~flatplay.scorers.device.Runner`:
+  on CUDA pinned non-blocking copies, channels_last, autocast, one host sync per call;
+  ``batch_size="auto"`` probes the device memory, ``compile=True`` uses ``torch.compile``);
+  ``precision`` is ``fp32``, ``bf16`` or ``fp16`` (open_clip's low-precision weights with
+  matching inputs).
 
 Where the model comes from (all through open_clip's own factory, so a tiny random test model
 and ViT-L/14 load through the same code): :func:`load_openclip` for ``MODEL:TAG``,
@@ -23,7 +27,6 @@ weights, for tests and benchmarks) and ``local-dir:PATH`` (``open_clip_config.js
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -38,8 +41,9 @@ import torch
 
 from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.checkpoint import check_weights_fit, scorer_metadata
+from flatplay.scorers.device import Runner, resolve_batch_size
 from flatplay.scorers.kinds import LoadOptions, check_precision, torch_dtype
-from flatplay.scorers.preprocess import to_clip_tensor
+from flatplay.scorers.preprocess import clip_affine, to_clip_tensor
 
 RANDOM = "random"
 CACHE_ENV = "FLATPLAY_DOWNLOAD"  # set to 1 to let open_clip download weights that are not cached
@@ -48,18 +52,20 @@ CACHE_ENV = "FLATPLAY_DOWNLOAD"  # set to 1 to let open_clip download weights th
 class OpenClipScorer:
     """An open_clip model as an :class:`~flatplay.scorers.base.EmbeddingScorer`."""
 
+    dedupes_images = True  # embed_images(images, dedupe=False) skips the duplicate search
+
     def __init__(self, model: torch.nn.Module, tokenizer: Any, *, meta: dict[str, Any],
                  categories: list[str] | None = None, prefix: str = "", suffix: str = "",
-                 device: str = "cpu", precision: str = "fp32", batch_size: int = 256):
-        if not (isinstance(batch_size, int) and batch_size >= 1):
-            raise ConfigError(f"batch_size: expected a positive integer, got {batch_size!r}")
+                 device: str = "cpu", precision: str = "fp32", batch_size: int | str = 256,
+                 compile: bool = False):
         self.model = model.eval()
         self.tokenizer = tokenizer
         self.meta = meta
         self.device = torch.device(device)
         self.precision = precision
-        self.batch_size = batch_size
         self.input_dtype = torch_dtype(precision)
+        if self.device.type == "cuda":  # cuDNN's tensor-core layout for the patch embedding
+            self.model = self.model.to(memory_format=torch.channels_last)
         pp = dict(model.visual.preprocess_cfg)
         size = pp["size"]
         self.input_size: tuple[int, int] = (size, size) if isinstance(size, int) else tuple(size)
@@ -71,24 +77,41 @@ class OpenClipScorer:
         self.categories: list[str] = list(categories or [])
         self.prefix, self.suffix = prefix, suffix
         self._text_cache: dict[str, np.ndarray] = {}
+        self._embed_dim: int | None = None
+        self._affine = clip_affine(self.mean, self.std, self.device)  # on the device once: no copy per chunk
+        self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
+        self.chunk_size = self.batch_size * (4 if self.device.type == "cuda" else 1)
+        self.runner = Runner(self._encode, self.device, self.input_dtype, self.batch_size, compile=compile)
+
+    def _encode(self, x: torch.Tensor) -> torch.Tensor:
+        return self.model.encode_image(x, normalize=True)
+
+    def _probe(self, n: int) -> None:
+        images = np.full((n, *self.input_size, 3), 255, dtype=np.uint8)
+        Runner(self._encode, self.device, self.input_dtype, n).run(self._input, images, n)
+
+    def _input(self, images: np.ndarray) -> torch.Tensor:
+        """One chunk of uint8 renders -> the normalised model input on the device (pinned host
+        memory and a non-blocking copy on CUDA)."""
+        x = torch.from_numpy(np.ascontiguousarray(images))
+        if self.device.type == "cuda":
+            x = x.pin_memory()
+        return to_clip_tensor(x, self.input_size, self.mean, self.std, self.device, self.interpolation,
+                              affine=self._affine)
 
     # --- embeddings ------------------------------------------------------------------------------
-    @torch.inference_mode()
-    def embed_images(self, images: np.ndarray) -> np.ndarray:
-        """``uint8 [N, h, w, 3]`` -> unit-norm ``float32 [N, E]``; identical images embedded once."""
+    def embed_images(self, images: np.ndarray, dedupe: bool = True) -> np.ndarray:
+        """``uint8 [N, h, w, 3]`` -> unit-norm ``float32 [N, E]``; identical images embedded once
+        (``dedupe=False``: every image, for callers whose images are distinct already)."""
         images = np.asarray(images)
         if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
             raise ConfigError(f"images: expected uint8 [N, h, w, 3], got {images.dtype} {list(images.shape)}")
+        if not len(images):
+            return np.zeros((0, self.embed_dim), np.float32)
+        if not dedupe:
+            return self.runner.run(self._input, images, len(images))
         first, inverse = unique_rows(images)
-        unique = images[first]
-        out = []
-        for start in range(0, len(unique), self.batch_size):
-            x = to_clip_tensor(unique[start:start + self.batch_size], self.input_size, self.mean, self.std,
-                               self.device, self.interpolation)
-            feats = self.model.encode_image(x.to(self.input_dtype), normalize=True)
-            out.append(feats.float().cpu().numpy())
-        emb = np.concatenate(out) if out else np.zeros((0, self.embed_dim), np.float32)
-        return emb[inverse]
+        return self.runner.run(self._input, images[first], len(first))[inverse]
 
     @torch.inference_mode()
     def embed_texts(self, texts: list[str]) -> np.ndarray:
@@ -108,7 +131,9 @@ class OpenClipScorer:
     @property
     def embed_dim(self) -> int:
         """E, the length of an embedding."""
-        return int(self.embed_texts([""]).shape[-1])
+        if self._embed_dim is None:
+            self._embed_dim = int(self.embed_texts([""]).shape[-1])
+        return self._embed_dim
 
     # --- Scorer ----------------------------------------------------------------------------------
     @property
@@ -126,18 +151,33 @@ class OpenClipScorer:
                 f"{self.precision}, {len(self.categories)} categories)")
 
 
+def fingerprints(flat: np.ndarray) -> np.ndarray:
+    """A 64-bit fingerprint per row of ``uint8 [N, L]``: the rows' 8-byte words times fixed odd
+    weights, summed modulo 2^64 (position-dependent, so shifted copies differ; about 3x faster than
+    a BLAKE2 digest of the bytes). Equal rows have equal fingerprints; the converse is checked."""
+    n, length = flat.shape
+    whole = length // 8 * 8
+    weights = np.random.default_rng(length).integers(1, 2**63, size=whole // 8, dtype=np.uint64) | np.uint64(1)
+    words = np.ascontiguousarray(flat[:, :whole]).view(np.uint64)
+    out = (words * weights).sum(axis=1, dtype=np.uint64)
+    if whole < length:
+        tail = flat[:, whole:].astype(np.uint64) * np.arange(1, length - whole + 1, dtype=np.uint64)
+        out = out ^ tail.sum(axis=1, dtype=np.uint64)
+    return out
+
+
 def unique_rows(images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(first, inverse)`` such that ``images[first][inverse] == images``; rows compared exactly.
 
-    Rows are grouped by a 16-byte BLAKE2 digest of their bytes; a digest match is confirmed by
+    Rows are grouped by a 64-bit :func:`fingerprints`; a fingerprint match is confirmed by
     comparing the pixels, so two different images are never merged.
     """
-    flat = images.reshape(len(images), -1)
-    seen: dict[bytes, list[int]] = {}
+    flat = np.ascontiguousarray(images).reshape(len(images), -1)
+    seen: dict[int, list[int]] = {}
     first: list[int] = []
     inverse = np.empty(len(images), dtype=np.int64)
-    for i, row in enumerate(flat):
-        bucket = seen.setdefault(hashlib.blake2b(row.tobytes(), digest_size=16).digest(), [])
+    for i, (row, fp) in enumerate(zip(flat, fingerprints(flat).tolist())):
+        bucket = seen.setdefault(fp, [])
         for u in bucket:
             if np.array_equal(flat[first[u]], row):
                 inverse[i] = u
@@ -211,8 +251,8 @@ def _meta_for(model_name: str, model_cfg: dict | None, categories, prefix, suffi
 
 
 def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", precision: str = "fp32",
-                  batch_size: int = 256, categories: list[str] | None = None, prefix: str = "",
-                  suffix: str = "") -> OpenClipScorer:
+                  batch_size: int | str = 256, categories: list[str] | None = None, prefix: str = "",
+                  suffix: str = "", compile: bool = False) -> OpenClipScorer:
     """An :class:`OpenClipScorer` for ``openclip:MODEL:PRETRAINED`` or ``openclip:local-dir:PATH``.
 
     ``model="local-dir"`` with ``pretrained=PATH`` reads open_clip's folder format. Otherwise
@@ -265,7 +305,7 @@ def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", pr
     meta = _meta_for(name if model == "local-dir" else model, model_cfg, categories, prefix, suffix,
                      net.visual.preprocess_cfg)
     return OpenClipScorer(net, _tokenizer(name), meta=meta, categories=categories, prefix=prefix, suffix=suffix,
-                          device=device, precision=precision, batch_size=batch_size)
+                          device=device, precision=precision, batch_size=batch_size, compile=compile)
 
 
 def openclip_from_spec(rest: str, options: LoadOptions) -> OpenClipScorer:
@@ -276,7 +316,7 @@ def openclip_from_spec(rest: str, options: LoadOptions) -> OpenClipScorer:
                           "'random') or openclip:local-dir:PATH")
     return load_openclip(model, pretrained, device=options.device, precision=options.precision,
                          batch_size=options.batch_size, categories=options.categories, prefix=options.prefix,
-                         suffix=options.suffix)
+                         suffix=options.suffix, compile=getattr(options, "compile", False))
 
 
 def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -324,4 +364,5 @@ def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str
     except RuntimeError as e:
         raise FlatplayError(f"{fit} ({str(e).splitlines()[0][:160]})") from None
     return OpenClipScorer(net, tokenizer, meta=meta, categories=categories, prefix=prefix, suffix=suffix,
-                          device=device, precision=precision, batch_size=options.batch_size)
+                          device=device, precision=precision, batch_size=options.batch_size,
+                          compile=getattr(options, "compile", False))

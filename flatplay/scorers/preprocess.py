@@ -77,12 +77,24 @@ def _resize_like_pil(x: torch.Tensor, new_h: int, new_w: int, interpolation: str
     return x
 
 
-def to_clip_tensor(images: np.ndarray, size: int | Sequence[int], mean: Sequence[float], std: Sequence[float],
-                   device: str | torch.device = "cpu", interpolation: str = "bicubic") -> torch.Tensor:
+def clip_affine(mean: Sequence[float], std: Sequence[float],
+                device: str | torch.device = "cpu") -> tuple[torch.Tensor, torch.Tensor]:
+    """The per-channel ``(scale [3], bias [3])`` of :func:`to_clip_tensor` on ``device``: made once
+    by a scorer, so no small host-to-device copy (a host sync on CUDA) happens per chunk."""
+    scale, bias = _affine(mean, std, 3, torch.device(device))
+    return scale.reshape(3), bias.reshape(3)
+
+
+def to_clip_tensor(images: np.ndarray | torch.Tensor, size: int | Sequence[int], mean: Sequence[float],
+                   std: Sequence[float], device: str | torch.device = "cpu", interpolation: str = "bicubic",
+                   affine: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """``uint8 [N, h, w, 3]`` -> normalised ``float32 [N, 3, S, S]`` on ``device`` (Appendix F.2).
 
     Same result as open_clip's eval transform (shortest-side resize, center crop, normalise) up to
-    the rounding differences of two bicubic implementations; no resize when ``(h, w)`` is the size.
+    the rounding differences of two bicubic implementations; no resize when ``(h, w)`` is the size
+    (render at the model's input size: the fast path). ``images`` may be a (pinned) uint8 tensor;
+    the copy to ``device`` is non-blocking. ``affine``: :func:`clip_affine` of ``mean``/``std`` on
+    ``device``, made once by the caller. The result is a channels-last view ``[N, 3, S, S]``.
     """
     device = torch.device(device)
     out_h, out_w = _size2(size)
@@ -103,9 +115,9 @@ def to_clip_tensor(images: np.ndarray, size: int | Sequence[int], mean: Sequence
                 x = _resize_like_pil(x.float(), new_h, new_w, interpolation)
         top, left = center_crop_offsets(new_h, new_w, out_h, out_w)
         x = x[..., top:top + out_h, left:left + out_w]
-    scale, bias = _affine(mean, std, 3, device)
+    scale, bias = affine if affine is not None else clip_affine(mean, std, device)
     # normalise in [N, h, w, 3] layout (contiguous for uint8 renders) and return the [N, 3, h, w] view
-    return torch.addcmul(bias.reshape(3), x.permute(0, 2, 3, 1).float(), scale.reshape(3)).permute(0, 3, 1, 2)
+    return torch.addcmul(bias, x.permute(0, 2, 3, 1).float(), scale).permute(0, 3, 1, 2)
 
 
 def block_sums(images: np.ndarray, kh: int, kw: int) -> np.ndarray:
@@ -126,16 +138,39 @@ def block_sum_dtype(kh: int, kw: int) -> type:
     return np.uint16 if kh * kw * 3 * 255 <= np.iinfo(np.uint16).max else np.uint32
 
 
+def flatnet_levels(sums: np.ndarray, kh: int, kw: int, mean: Sequence[float], std: Sequence[float]) -> np.ndarray:
+    """Block sums (any shape, :func:`block_sums`) -> normalised grey values ``float32``:
+    ``(block mean / 255 - mean) / std``, all in float64 with one rounding at the end. Elementwise,
+    so the same sum always gives the same value bit for bit, however it was obtained."""
+    _affine(mean, std, 1, torch.device("cpu"))  # validates mean/std
+    m, s = float(np.reshape(mean, -1)[0]), float(np.reshape(std, -1)[0])
+    return ((np.asarray(sums).astype(np.float64) / (3.0 * kh * kw * 255.0) - m) / s).astype(np.float32)
+
+
 def flatnet_input_from_sums(sums: np.ndarray, kh: int, kw: int, mean: Sequence[float],
                             std: Sequence[float]) -> torch.Tensor:
     """Block sums ``[N, S, S]`` of ``kh x kw`` blocks (:func:`block_sums`) -> the normalised grey
-    flatnet input ``float32 [N, 1, S, S]`` on the CPU: ``(block mean / 255 - mean) / std``, all in
-    float64 with one rounding at the end (so the same sums give the same input bit for bit, however
-    they were obtained)."""
-    _affine(mean, std, 1, torch.device("cpu"))  # validates mean/std
-    m, s = float(np.reshape(mean, -1)[0]), float(np.reshape(std, -1)[0])
-    out = (np.asarray(sums).astype(np.float64) / (3.0 * kh * kw * 255.0) - m) / s
-    return torch.from_numpy(out.astype(np.float32)).unsqueeze(1)
+    flatnet input ``float32 [N, 1, S, S]`` on the CPU (:func:`flatnet_levels`)."""
+    return torch.from_numpy(flatnet_levels(sums, kh, kw, mean, std)).unsqueeze(1)
+
+
+class FlatnetLevels:
+    """:func:`flatnet_input_from_sums` as one table lookup: every possible block sum
+    (``0 .. 3 * 255 * kh * kw``) is normalised once by :func:`flatnet_levels`, so the input is
+    bit for bit the same and costs one gather per value (for blocks of at most 64 x 64 pixels)."""
+
+    MAX_TABLE = 3 * 255 * 64 * 64
+
+    def __init__(self, kh: int, kw: int, mean: Sequence[float], std: Sequence[float]):
+        self.kh, self.kw, self.mean, self.std = kh, kw, mean, std
+        top = 3 * 255 * kh * kw
+        self.table = flatnet_levels(np.arange(top + 1), kh, kw, mean, std) if top <= self.MAX_TABLE else None
+
+    def __call__(self, sums: np.ndarray) -> torch.Tensor:
+        """Block sums ``[N, S, S]`` -> ``float32 [N, 1, S, S]`` (as :func:`flatnet_input_from_sums`)."""
+        if self.table is None:
+            return flatnet_input_from_sums(sums, self.kh, self.kw, self.mean, self.std)
+        return torch.from_numpy(self.table[sums]).unsqueeze(1)
 
 
 def to_flatnet_tensor(images: np.ndarray, size: int | Sequence[int], mean: Sequence[float],

@@ -34,10 +34,14 @@ from typing import Literal, Optional, Union
 
 from jsonargparse import ActionConfigFile, ArgumentError, ArgumentParser
 
+from flatplay import short
 from flatplay.envs import make_core
-from flatplay.errors import ConfigError, check
+from flatplay.atomic import check_output_file, check_output_folder
+from flatplay.errors import ConfigError, argument_error_line, check
+from flatplay.scorers.fits import check_scorer_fits
 from plan.compare.config import EnvSection, ImageSetEntry, ModelEntry, ResolutionSection
 from plan.compare.models import load_models
+from plan.compare.posthoc import check_posthoc_fits
 from plan.compare.report import write_report
 from plan.compare.run import run_compare
 from plan.compare.samples import SampleSettings
@@ -91,17 +95,27 @@ def main(argv: list[str] | None = None) -> int:
     """``flatplay compare``: parse, load the models, compare, write the report; 0 on success."""
     parser = build_parser()
     try:
-        init = parser.instantiate(parser.parse_args(argv))
+        ns = parser.parse_args(argv)
+        short.apply("compare", ns)  # FLATPLAY_SHORT=1: the documented-commands test (flatplay.short)
+        init = parser.instantiate(ns)
     except ArgumentError as e:
-        raise ConfigError(f"compare: {e}".splitlines()[0]) from None
+        raise ConfigError(f"compare: {argument_error_line(str(e))}") from None
     entries = [e if isinstance(e, ModelEntry) else ModelEntry(**e) for e in init.models]
     entries += [ModelEntry(spec=s) for s in init.specs]
     check(len(entries) > 0, "compare: give at least one model (SPEC arguments or models: in --config)")
+    check(init.seed >= 0, f"seed must be an integer >= 0, got {init.seed}")
+    check_output_folder(init.out, "--out")  # output places are checked before any model loads
+    if init.table_md is not None:
+        check_output_file(init.table_md, "--table_md")
     tracker = start_compare(init.wandb, init.out, {"models": [dataclasses.asdict(e) for e in entries],
                                                    "seed": init.seed, "title": init.title})  # wandb refusals first
     models, scorers = load_models(entries, init.device, init.batch_size)
     env_name, env_params = env_from(init.env, scorers)
     core = make_core(env_name, **env_params)
+    for spec, scorer in scorers.items():  # the fit check of `flatplay plan`, for every model and run
+        check_scorer_fits(scorer, core, env_name, what=f"model {spec}")
+    for run_dir in init.posthoc:
+        check_posthoc_fits(run_dir, scorers)
     doc = run_compare(models, core, samples=init.samples, image_sets=init.image_sets,
                       resolution=init.resolution.sizes, posthoc=init.posthoc, boot=init.bootstrap,
                       seed=init.seed, progress=init.progress, env_name=env_name)

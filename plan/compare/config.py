@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional
 
+from flatplay.errors import check
+
 
 @dataclasses.dataclass
 class ModelEntry:
@@ -47,3 +49,11 @@ class ResolutionSection:
     """``resolution``: grid sizes of the resolution study (Fig. 3.1); ``[]`` skips it."""
 
     sizes: list[int] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        ok = isinstance(self.sizes, list) and all(
+            isinstance(g, int) and not isinstance(g, bool) and 2 <= g <= MAX_GRID for g in self.sizes)
+        check(ok, f"resolution.sizes must be grid sizes in [2, {MAX_GRID}], got {self.sizes!r}")
+
+
+MAX_GRID = 512  # cells per side in the resolution study

@@ -99,6 +99,18 @@ def resolution_table(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _judged(verdict: dict | None) -> str:
+    """The judge's verdict in a table cell (issue 12: ``recognized as c`` or the closest category)."""
+    if not verdict:
+        return "-"
+    seen = "recognized as" if verdict["recognized"] else "not recognized, closest"
+    return f"{seen} {verdict['category']} ({verdict['score']:.3f})"
+
+
+def _agreed(agreed: bool | None) -> str:
+    return "-" if agreed is None else ("yes" if agreed else "no")
+
+
 def report_markdown(doc: dict, title: str, plots: dict[str, str]) -> str:
     """report.md: what was sampled, the results table, image sets, resolution, post hoc runs, plots."""
     smp = doc["samples"]
@@ -129,9 +141,15 @@ def report_markdown(doc: dict, title: str, plots: dict[str, str]) -> str:
     if res:
         parts += ["\n## Resolution (Fig. 3.1)\n", res]
     for run in doc.get("posthoc") or []:
-        parts += [f"\n## Post hoc scoring of `{run['run']}`\n", "| model | cumulative reward | final top class |",
-                  "|---|---|---|"]
-        parts += [f"| {r['label']} | {r['cumulative_reward']:.3f} | {r['top_class'][-1]} |" for r in run["models"]]
+        parts += [f"\n## Post hoc scoring of `{run['run']}`\n",
+                  "| model | cumulative reward | final top class | judge on the final state | agreed |",
+                  "|---|---|---|---|---|"]
+        parts += [f"| {r['label']} | {r['cumulative_reward']:.3f} | {r['top_class'][-1]} | {_judged(r.get('judge'))} | "
+                  f"{_agreed(r.get('judge_agreed'))} |" for r in run["models"]]
+        agreed = [r["judge_agreed"] for r in run["models"] if r.get("judge_agreed") is not None]
+        if agreed:
+            parts.append(f"\nThe judge (flatplay.judges) recognizes the final top class of {sum(agreed)} of "
+                         f"{len(agreed)} models.")
     parts.append("\n## Plots\n")
     parts += [f"![{k}]({v})" for k, v in plots.items()]
     return "\n".join(parts) + "\n"

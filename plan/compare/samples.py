@@ -55,6 +55,12 @@ class Samples:
     image_sets: list[ImageSet] = dataclasses.field(default_factory=list)
 
 
+# upper bounds of the sample counts (each sample is rendered and scored by every model; far above the
+# thesis' hundreds, far below what would exhaust memory)
+SAMPLE_LIMITS = {"n_random": 100_000, "n_true": 100_000, "n_rollouts": 10_000, "rollout_steps": 10_000}
+MAX_ROLLOUT_STATES = 1_000_000
+
+
 @dataclasses.dataclass(frozen=True)
 class SampleSettings:
     """How many samples of each kind (config section ``samples``; the same for every model).
@@ -80,8 +86,21 @@ class SampleSettings:
     rollout_env: dict | None = None
 
     def __post_init__(self):
-        for name in ("n_random", "n_true", "n_rollouts", "rollout_steps"):
-            check(getattr(self, name) >= 1, f"samples.{name} must be >= 1, got {getattr(self, name)}")
+        for name, high in SAMPLE_LIMITS.items():
+            value = getattr(self, name)
+            check(isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= high,
+                  f"samples.{name} must be an integer in [1, {high}], got {value!r}")
+        check(self.n_rollouts * self.rollout_steps <= MAX_ROLLOUT_STATES,
+              f"samples.n_rollouts * samples.rollout_steps must be <= {MAX_ROLLOUT_STATES}, got "
+              f"{self.n_rollouts} * {self.rollout_steps}")
+        check(isinstance(self.val_fraction, (int, float)) and 0.0 < self.val_fraction < 1.0,
+              f"samples.val_fraction must lie in (0, 1), got {self.val_fraction!r}")
+        check(isinstance(self.split_seed, int) and self.split_seed >= 0,
+              f"samples.split_seed must be an integer >= 0, got {self.split_seed!r}")
+        check(isinstance(self.threshold_ratio, (int, float)) and 0.0 <= self.threshold_ratio < 1.0,
+              f"samples.threshold_ratio must lie in [0, 1), got {self.threshold_ratio!r}")
+        check(self.rollout_env is None or isinstance(self.rollout_env, dict),
+              f"samples.rollout_env must be a mapping of env parameters or null, got {self.rollout_env!r}")
 
     def held_out(self) -> dict:
         """The options that pick held-out registered images (``core.true_creations`` keywords)."""

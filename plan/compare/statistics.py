@@ -60,6 +60,15 @@ def gap_ci(fp: np.ndarray, tp: np.ndarray, *, seed: int = 0, n_boot: int = 1000,
     return {"mean": gap, "lo": float(lo), "hi": float(hi), "n": int(min(fp.size, tp.size))}
 
 
+# resamples per interval: fewer than 10 collapse the interval onto a few means; the resampling draws
+# n x (sample count) indices at once, so the upper bound keeps that array within memory
+N_BOOT_RANGE = (10, 100_000)
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 @dataclasses.dataclass(frozen=True)
 class Bootstrap:
     """Bootstrap settings shared by every interval (config section ``bootstrap``): resamples,
@@ -70,8 +79,12 @@ class Bootstrap:
     seed: int = 0
 
     def __post_init__(self):
-        check(self.n >= 0, f"bootstrap.n must be >= 0, got {self.n}")
-        check(0.0 < self.level < 1.0, f"bootstrap.level must lie in (0, 1), got {self.level}")
+        low, high = N_BOOT_RANGE
+        check(_is_int(self.n) and low <= self.n <= high,
+              f"bootstrap.n must be an integer in [{low}, {high}] (resamples per interval; 1000 is usual), got {self.n!r}")
+        check(isinstance(self.level, (int, float)) and 0.0 < self.level < 1.0,
+              f"bootstrap.level must lie in (0, 1), got {self.level!r}")
+        check(_is_int(self.seed) and self.seed >= 0, f"bootstrap.seed must be an integer >= 0, got {self.seed!r}")
 
     def mean(self, values) -> dict:
         """:func:`mean_ci` with these settings."""

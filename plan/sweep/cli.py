@@ -24,7 +24,7 @@ from typing import Any, Optional, Union
 
 import yaml
 
-from flatplay import atomic
+from flatplay import atomic, short
 from flatplay.errors import ConfigError, FlatplayError
 from plan.sweep import results as R
 from plan.sweep.config import Axis, Bootstrap, RankKey, Resources, Search, SweepConfig, to_dict, validate
@@ -107,6 +107,7 @@ def parse(argv: list[str]) -> tuple[SweepConfig, Any]:
         raise _Exit(int(e.code or 0)) from None
     except (argparse.ArgumentError, ValueError, TypeError, KeyError) as e:  # jsonargparse's errors
         raise ConfigError(_first_line(e)) from None
+    short.apply("sweep", ns)  # FLATPLAY_SHORT=1: the documented-commands test (flatplay.short)
     cfg = SweepConfig(
         base=ns.base,
         axes=[_build(Axis, a, f"axes[{i}]") for i, a in enumerate(ns.axes or [])],

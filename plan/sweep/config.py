@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, Optional, Union
 
 from flatplay.errors import ConfigError, check
+from plan.cli import parse_seeds
 
 # metric name -> dotted path into summary.json. Any other dotted path whose first part is one of
 # SUMMARY_ROOTS also works (e.g. terms.closeness, judge.verdict: whatever a judge writes).
@@ -132,8 +133,6 @@ class SweepConfig:
     wandb: Optional[Any] = None     # plan.tracking's wandb section (a mapping or a mode); None: off
 
     def seed_list(self) -> list[int]:
-        from plan.cli import parse_seeds
-
         if isinstance(self.seeds, list):
             text = ",".join(str(s) for s in self.seeds)
         else:

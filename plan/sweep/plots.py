@@ -13,14 +13,14 @@ from typing import Any
 
 from plan.compare.statistics import mean_ci
 from plan.sweep.config import SweepConfig, value_label
-from plan.sweep.results import Row, _is_number
+from plan.sweep.results import Row, is_number
 
 
 def numeric_metrics(cfg: SweepConfig, rows: list[Row]) -> list[str]:
     out = []
     for m in cfg.metrics:
         values = [r.metrics.get(m) for r in rows if r.error is None and r.metrics.get(m) is not None]
-        if values and all(_is_number(v) for v in values):
+        if values and all(is_number(v) for v in values):
             out.append(m)
     return out
 

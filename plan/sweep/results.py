@@ -96,7 +96,7 @@ def read_sweep_csv(path: Path) -> list[dict[str, str]]:
 # --- per setting ---------------------------------------------------------------------------------
 
 
-def _is_number(v: Any) -> bool:
+def is_number(v: Any) -> bool:
     return isinstance(v, (bool, int, float)) and not (isinstance(v, float) and math.isnan(v))
 
 
@@ -112,7 +112,7 @@ def summarize_setting(cfg: SweepConfig, setting: Setting, rows: list[Row]) -> di
         stats: dict[str, Any] = {"n": len(present)}
         if present and all(isinstance(v, bool) for v in present):
             stats["count"] = sum(bool(v) for v in present)
-        if present and all(_is_number(v) for v in present):
+        if present and all(is_number(v) for v in present):
             stats.update(mean_ci([float(v) for v in present], seed=b.seed, n_boot=b.n, level=b.level))
         elif present:
             texts = [cell(v) for v in present]

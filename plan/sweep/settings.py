@@ -20,7 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flatplay.envs import make_core
 from flatplay.errors import ConfigError
+from plan.cli import parse
+from plan.config import to_dict
 from plan.sweep.config import Axis, SweepConfig, axis_keys, format_value, value_label
 from plan.tracking import sweep_run_overrides
 
@@ -146,11 +149,6 @@ def resolve_settings(cfg: SweepConfig, settings: list[Setting], sweep_name: str 
     """Every setting's full plan config as plain data (what its runs' config.yaml hold, at the first
     seed). Refuses (one line naming the setting) a setting whose plan config does not parse or
     validate, or whose environment parameters the env core refuses, before any run starts."""
-    from plan.cli import parse
-    from plan.config import to_dict
-
-    from flatplay.envs import make_core
-
     if not Path(cfg.base).is_file():
         raise ConfigError(f"base: plan config {cfg.base} does not exist")
     seed = cfg.seed_list()[0]
@@ -164,10 +162,6 @@ def resolve_settings(cfg: SweepConfig, settings: list[Setting], sweep_name: str 
             raise ConfigError(f"{where}: {e}") from None
         resolved[s.id] = json.loads(json.dumps(to_dict(plan_cfg)))
     return resolved
-
-
-def describe_values(setting: Setting) -> str:
-    return ", ".join(f"{k} {v}" for k, v in setting.labels.items()) or "base config"
 
 
 __all__ = ["Setting", "Run", "expand", "runs", "plan_argv", "resolve_settings", "format_value", "axis_keys"]

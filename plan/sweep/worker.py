@@ -17,7 +17,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from threadpoolctl import threadpool_limits
+
 from flatplay.errors import FlatplayError
+from plan.cli import main as plan_main
 
 SUMMARY = "summary.json"
 
@@ -27,14 +30,10 @@ def run_trial(argv: list[str], out: str, threads: int = 1) -> dict[str, Any]:
 
     ``threads`` caps the BLAS/OpenMP thread pools of the run (the CPUs it was given).
     """
-    from threadpoolctl import threadpool_limits
-
-    from plan.cli import main
-
     t0 = time.perf_counter()
     with open(os.devnull, "w", encoding="utf-8") as sink, contextlib.redirect_stdout(sink), \
             contextlib.redirect_stderr(sink), threadpool_limits(limits=max(1, int(threads))):
-        code = main(list(argv))
+        code = plan_main(list(argv))
     if code:
         raise FlatplayError(f"flatplay plan exited with status {code}")
     return {"summary": read_summary(Path(out)), "seconds": time.perf_counter() - t0}

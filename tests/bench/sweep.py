@@ -16,7 +16,6 @@ overhead per run = (Ray wall - local wall) / runs x 2 workers <= 10% of what a r
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile

@@ -1,0 +1,22 @@
+# The recognizability study (issue 12, Section 3; docs/recognizability.md): for each env, the shipped
+# (regularized) reward model against an unregularized one, 10 seeds each of free play with the same
+# plan config (the same planner settings, reward weights and schedules: only the scorer differs),
+# judged by the independent observer of flatplay/judges/. Run by scripts/recognizability_study.sh:
+#   flatplay agreement --config configs/compare/recognizability.yaml --doc docs/recognizability.md
+# Runs go to OUT/<env>/<model id>/seed_K (played with --resume: a rerun plays only what is missing).
+out: runs/recognizability
+seeds: 0-9
+fooled_prob: 0.9           # "the planner fooled the model": top prob >= 0.9 and the judge does not recognize its class
+bootstrap: {n: 1000, level: 0.95, seed: 0}
+envs:
+  - name: shapegrid
+    title: ShapeGridWorld (28 x 28, 20 pixels)
+    plan: configs/plan/demo.yaml          # the demo's planner settings and RaIR schedule, 120 steps
+    overrides: {}
+    models:
+      - id: regularized
+        label: "builtin:digits (lambda 0.4, R 3000 random + 3000 scrambled)"
+        scorer: builtin:digits
+      - id: unregularized
+        label: "unregularized (lambda 0, no random data)"
+        scorer: runs/recognizability/digits_unregularized.safetensors   # configs/train/digits_unregularized.yaml
