@@ -25,6 +25,7 @@ message starts with ``what`` (the option or argument that named the file).
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import cv2
@@ -41,7 +42,8 @@ _CONVERT = {"1": "L", "P": "RGB", "PA": "RGBA", "La": "LA", "RGBa": "RGBA", "RGB
 _SIXTEEN_BIT = ("I;16", "I;16L", "I;16B", "I;16N")
 # what Pillow and OpenCV raise for a file they cannot decode (OSError includes Pillow's
 # UnidentifiedImageError; DecompressionBombError: a header claiming more pixels than Pillow allocates)
-_DECODE_ERRORS = (OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError, cv2.error)
+_DECODE_ERRORS = (OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError,
+                  Image.DecompressionBombWarning, cv2.error)
 
 
 def read_image(path: str | os.PathLike, mode: str = "rgb", *, what: str = "image") -> np.ndarray:
@@ -76,18 +78,27 @@ def _png_bit_depth(path: Path) -> int | None:
 
 
 def _decode(path: Path) -> tuple[np.ndarray, int]:
-    """Pillow: ``(values [h, w, c], max)`` with c = 1 (grey), 2 (grey, alpha), 3 (RGB) or 4 (RGBA)."""
-    with Image.open(path) as im:
-        im = ImageOps.exif_transpose(im)  # JPEG orientation; a no-op for files without it
-        if im.mode == "P" and "transparency" in im.info:
-            im = im.convert("RGBA")
-        elif im.mode in _CONVERT:
-            im = im.convert(_CONVERT[im.mode])
-        if im.mode in _SIXTEEN_BIT:
-            return np.asarray(im).astype(np.uint16)[..., None], 65535
-        if im.mode not in ("L", "LA", "RGB", "RGBA"):
-            raise ValueError(f"{im.mode} pixels are not supported (8- or 16-bit grey, RGB, RGBA or palette)")
-        values = np.asarray(im)
+    """Pillow: ``(values [h, w, c], max)`` with c = 1 (grey), 2 (grey, alpha), 3 (RGB) or 4 (RGBA).
+    An image larger than Pillow's decompression-bomb limit (89 M pixels) is refused, not warned about."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Pillow's notices about damaged metadata: the file decodes or raises
+        warnings.simplefilter("error", Image.DecompressionBombWarning)
+        with Image.open(path) as im:
+            return _values(im)
+
+
+def _values(im: Image.Image) -> tuple[np.ndarray, int]:
+    """:func:`_decode` of an opened image."""
+    im = ImageOps.exif_transpose(im)  # JPEG orientation; a no-op for files without it
+    if im.mode == "P" and "transparency" in im.info:
+        im = im.convert("RGBA")
+    elif im.mode in _CONVERT:
+        im = im.convert(_CONVERT[im.mode])
+    if im.mode in _SIXTEEN_BIT:
+        return np.asarray(im).astype(np.uint16)[..., None], 65535
+    if im.mode not in ("L", "LA", "RGB", "RGBA"):
+        raise ValueError(f"{im.mode} pixels are not supported (8- or 16-bit grey, RGB, RGBA or palette)")
+    values = np.asarray(im)
     return (values[..., None] if values.ndim == 2 else values), 255
 
 

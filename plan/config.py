@@ -27,7 +27,7 @@ import inspect
 import math
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, Optional
+from typing import Any, Callable, Literal, Optional, Union
 
 from flatplay.errors import ConfigError, check
 from flatplay.rewards.closeness import Closeness
@@ -91,7 +91,8 @@ class TermConfig:
 class SemanticsConfig(TermConfig):
     """The semantics-entropy reward (2.22)-(2.24) of any ``load_scorer`` spec (Table C.1).
 
-    ``scorer`` and the loader options ``device``/``precision``/``batch_size`` go to ``load_scorer``;
+    ``scorer`` and the loader options ``device`` (cpu, cuda, cuda:N), ``precision``, ``batch_size``
+    (or ``auto``: chosen for the device) and ``compile`` (torch.compile) go to ``load_scorer``;
     ``categories``/``prefix``/``suffix`` and ``params`` (alpha_l, beta_i, tau, baseline, ...) go to
     :class:`flatplay.rewards.SemanticsReward`.
     """
@@ -102,7 +103,8 @@ class SemanticsConfig(TermConfig):
     suffix: str = ""
     device: str = "cpu"
     precision: str = "fp32"
-    batch_size: int = 256
+    batch_size: Union[int, Literal["auto"]] = 256
+    compile: bool = False
     params: dict[str, Any] = field(default_factory=dict)
 
     def check(self, where: str) -> None:
@@ -145,10 +147,10 @@ class BuildContext:
 
 
 def build_semantics(cfg: SemanticsConfig, ctx: BuildContext) -> SemanticsReward:
-    key = (cfg.scorer, cfg.device, cfg.precision, cfg.batch_size)
+    key = (cfg.scorer, cfg.device, cfg.precision, cfg.batch_size, cfg.compile)
     if key not in ctx.models:
         ctx.models[key] = load_scorer(cfg.scorer, device=cfg.device, precision=cfg.precision,
-                                      batch_size=cfg.batch_size)
+                                      batch_size=cfg.batch_size, compile=cfg.compile)
     scorer = ctx.models[key]
     check_scorer_fits(scorer, ctx.core, ctx.env_name)
     return SemanticsReward(scorer, categories=cfg.categories, prefix=cfg.prefix, suffix=cfg.suffix, **cfg.params)

@@ -31,7 +31,7 @@ itself, things this machine cannot have) and :data:`REPLACED` (run in the neares
 GPUs -> one CPU device, a Ray cluster -> local workers, wandb online -> offline, ``demo.sh`` ->
 the ``flatplay demo`` it runs). Real CLIP weights (any ``openclip:MODEL:PRETRAINED`` spec, in a
 command or in the copy's configs/) become a tiny random open_clip model saved locally
-(``openclip:local-dir:DIR``, tests/helpers_clip.py). Placeholders get fixtures: a missing input image
+(``openclip:local-dir:DIR``, :func:`make_stand_in_clip`). Placeholders get fixtures: a missing input image
 (``my_digit.png``, ``a.png``) is a digit drawn black on white; a path with ``...``
 (``runs/train/.../last.ckpt``) is the newest file the earlier commands wrote that matches it.
 
@@ -393,6 +393,29 @@ def write_digit_image(path: Path, digit: int = 3) -> None:
     Image.fromarray(grey).resize((128, 128), Image.BILINEAR).save(path)
 
 
+def make_stand_in_clip(path: Path) -> str:
+    """The tiny random open_clip model that stands in for real CLIP weights: tests/helpers_clip.py's
+    tiny config (embed 32, width 64) with the input size (224 px) of ViT-B/32 and ViT-L/14 and 12 vision
+    blocks, so the documented ``image_size`` and ``train_last_k`` fit it; returns
+    ``openclip:local-dir:PATH``."""
+    import json
+
+    import open_clip
+    import torch
+    from safetensors.torch import save_file
+
+    from helpers_clip import tiny_clip_cfg
+
+    cfg = tiny_clip_cfg(image_size=224)
+    cfg["vision_cfg"]["layers"] = 12
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "open_clip_config.json").write_text(json.dumps({"model_cfg": cfg, "preprocess_cfg": {}}))
+    torch.manual_seed(0)
+    model = open_clip.create_model(f"local-dir:{path}")  # no weights yet: random initialisation
+    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(path / "open_clip_model.safetensors"))
+    return f"openclip:local-dir:{path}"
+
+
 def add_fixtures(text: str, copy: Path) -> tuple[str, list[str]]:
     """Make the placeholders of one command real in ``copy``: missing input images are drawn,
     ``...`` paths resolved to the newest matching file; returns (command, notes)."""
@@ -456,12 +479,10 @@ def docs_selected(request):
 
 @pytest.mark.docs
 def test_every_documented_command_works_on_a_fresh_copy(docs_selected, tmp_path):
-    from helpers_clip import make_tiny_clip_dir
-
     commands = documented_commands()
     assert commands, "no documented commands found in README.md and docs/*.md"
     copy = fresh_copy(tmp_path / "clone")
-    tiny_spec = make_tiny_clip_dir(tmp_path / "tiny_clip")
+    tiny_spec = make_stand_in_clip(tmp_path / "tiny_clip")
     swapped = swap_clip_specs(copy, tiny_spec)
     env = run_environment(copy)
     report, failures = [], []

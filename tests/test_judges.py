@@ -202,3 +202,17 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "run directory" in err
     assert flatplay_main(["judge", str(tmp_path), "--every", "0"]) == 2
     assert "--every" in capsys.readouterr().err
+
+
+def test_bundled_digits_are_scikit_learns_load_digits():
+    """The judge's templates (and training) read scikit-learn's digits file without importing it:
+    the same images and labels as load_digits."""
+    from sklearn.datasets import load_digits
+
+    from flatplay.data.digits import load_bundled_digits
+
+    images, labels = load_bundled_digits()
+    bunch = load_digits()
+    assert images.dtype == np.uint8 and images.shape == (1797, 8, 8) and labels.dtype == np.int64
+    np.testing.assert_array_equal(images, np.round(bunch.images * (255.0 / 16.0)).astype(np.uint8))
+    np.testing.assert_array_equal(labels, bunch.target)

@@ -222,6 +222,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             with k = 7 that is a compact heap of pieces that is no figure); the target is ``w * onehot + (1 - w) * uniform`` with
             ``w = (1 - a) ** partial_power`` and ``a`` the share of the figure's area the ``k`` pieces
             cover. Trained like the random renders (cross-entropy to the target, no entropy term).
+        heap_size: random arrangements of the reset distribution with 2 to 5 of their pieces heaped
+            into one random box of side 0.15 to 0.3 (``labelled="figures"``): clusters of pieces
+            that form no figure, with uniform targets like the random renders.
         background_size: renders of an (almost) empty canvas (0 to ``background_pieces`` pieces at
             random places), labelled with one extra background class, index ``len(categories)``:
             the model pairs it with its ``baseline_prompt`` (the text baseline ``l_b`` of (2.22),
@@ -240,7 +243,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                  batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200,
                  mirror: bool = False, max_scale: float = 0.0, piece_jitter: float = 0.0,
                  piece_jitter_rotation: float = 0.0, partial_size: int = 0, partial_max_pieces: int = 3,
-                 partial_power: float = 2.0, partial_near: float = 0.1, background_size: int = 0, background_pieces: int = 2):
+                 partial_power: float = 2.0, partial_near: float = 0.1, heap_size: int = 0, background_size: int = 0, background_pieces: int = 2):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
@@ -253,7 +256,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         check(partial_power > 0, f"partial_power must be > 0, got {partial_power}")
         check(background_size >= 0, f"background_size must be >= 0, got {background_size}")
         check(0 <= background_pieces <= 7, f"background_pieces must lie in 0..7, got {background_pieces}")
-        for name, value in (("partial_size", partial_size), ("background_size", background_size)):
+        check(heap_size >= 0, f"heap_size must be >= 0, got {heap_size}")
+        for name, value in (("partial_size", partial_size), ("heap_size", heap_size),
+                            ("background_size", background_size)):
             check(value == 0 or labelled == "figures", f"{name} needs labelled='figures' (Tangram figures)")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
         check(creations_size >= 1, f"creations_size must be >= 1, got {creations_size}")
@@ -434,6 +439,17 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             images[parts] = self._render_figures(out[parts], zoom[pick][parts], cores, [keep[i] for i in parts])
         return [torch.from_numpy(images), torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
 
+    def _heaps(self, n: int, seed: int) -> list[torch.Tensor]:
+        """``[x, target -1, labelled False]``: random arrangements with a few pieces heaped together."""
+        rng = np.random.default_rng(seed)
+        states = self.core.reset(rng, n)
+        for i in range(n):
+            side = rng.uniform(0.15, 0.3)
+            x0, y0 = rng.uniform(0.0, 1.0 - side, size=2)
+            pieces = rng.choice(7, size=int(rng.integers(2, 6)), replace=False)
+            states[i] = displace_pieces(states[i], rng, pieces, (x0, y0, x0 + side, y0 + side))
+        return _batch(torch.from_numpy(self._render_figures(states, np.ones(n))), None)
+
     def _background(self, n: int, seed: int) -> list[torch.Tensor]:
         """``[x, target = num_classes, labelled True]``: (almost) empty canvases, 0 to
         ``background_pieces`` pieces of a random arrangement of the reset distribution."""
@@ -484,6 +500,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             parts_train.append(self._random(h.random_size, h.seed + 1))
         if h.background_size:
             parts_train.append(self._background(h.background_size, h.seed + 4))
+        if h.heap_size:
+            parts_train.append(self._heaps(h.heap_size, h.seed + 5))
         check(parts_train, "ClipRendersDataModule: no training data (labelled='none' and random_size=0)")
         if h.partial_size:
             width = self.num_classes + int(self.background)

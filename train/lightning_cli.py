@@ -32,7 +32,7 @@ class StartupOutput:
     made): a user mistake found before that is the only line printed; otherwise the same lines
     appear in the same order. Only the handlers Lightning put on its own loggers are held."""
 
-    LOGGERS = ("lightning.pytorch", "lightning.fabric")
+    LOGGERS = ("lightning", "lightning.pytorch", "lightning.fabric")
 
     def __init__(self) -> None:
         self._held: list[tuple[logging.Logger, logging.Handler, logging.handlers.MemoryHandler]] = []
@@ -160,6 +160,12 @@ class TrainCLI(LightningCLI):
 
     def before_fit(self) -> None:
         if self.trainer.is_global_zero:
+            from flatplay.atomic import check_output_folder, check_unlocked
+
+            for folder, what in output_folders(self.trainer):  # refused before the run is announced
+                check_output_folder(folder, what)
+                check_unlocked(folder, LOCK_HINT)
+        if self.trainer.is_global_zero:
             import torch
 
             print(f"flatplay train: run directory {_shown(self.trainer.log_dir)} "
@@ -168,15 +174,30 @@ class TrainCLI(LightningCLI):
     def fit(self, model, **kwargs) -> None:
         """``trainer.fit``; when it stops on a user mistake (a FlatplayError from a hook, e.g. a
         ``--ckpt_path`` whose weights do not fit) before anything was trained, the run directory it
-        had just made (holding only Lightning's start-up files) is removed again: nothing is left."""
+        had just made (holding only Lightning's start-up files) is removed again: nothing is left.
+
+        The output folders (:func:`output_folders`) are locked for the whole fit
+        (:func:`flatplay.atomic.folder_lock`): a second ``flatplay train`` writing there gets one line;
+        temp files of an interrupted checkpoint write are removed under the lock."""
+        from contextlib import ExitStack
+
+        from flatplay.atomic import folder_lock, remove_temps
         from flatplay.errors import FlatplayError
 
-        fresh = _missing_dirs(self.trainer.log_dir) if self.trainer.is_global_zero else []
-        try:
-            self.trainer.fit(model, **kwargs)
-        except FlatplayError:
-            _remove_fresh(fresh)
-            raise
+        zero = self.trainer.is_global_zero
+        fresh = _missing_dirs(self.trainer.log_dir) if zero else []
+        folders = [folder for folder, _ in output_folders(self.trainer)] if zero else []
+        fresh_roots = [Path(f).absolute() for f in folders if not Path(f).exists()]
+        with ExitStack() as locks:
+            for folder in folders:
+                locks.enter_context(folder_lock(folder, LOCK_HINT))
+                remove_temps(folder)
+                remove_temps(Path(folder) / "checkpoints")
+            try:
+                self.trainer.fit(model, **kwargs)
+            except FlatplayError:
+                _remove_fresh(fresh, fresh_roots)
+                raise
 
     def after_fit(self) -> None:
         callback = self.trainer.checkpoint_callback
@@ -192,6 +213,25 @@ class TrainCLI(LightningCLI):
 
 # what Lightning writes into a run directory before the first training step
 STARTUP_FILES = ("config.yaml", "hparams.yaml", "metrics.csv")
+LOCK_HINT = "; wait for it to end or choose another output folder"
+
+
+def output_folders(trainer) -> list[tuple[str, str]]:
+    """``(folder, option)`` pairs a fit writes into: the logger's root (``save_dir/name``, which holds
+    the ``version_N`` run directories; ``default_root_dir`` without a logger) and an explicit
+    ``--checkpoint.dirpath`` outside it. These are locked for the whole fit."""
+    logger = trainer.loggers[0] if trainer.loggers else None
+    root = getattr(logger, "root_dir", None) or getattr(logger, "save_dir", None) if logger is not None else None
+    out = [(str(root), "--trainer.logger.init_args.save_dir")] if root else [
+        (str(trainer.default_root_dir), "--trainer.default_root_dir")]
+    callback = trainer.checkpoint_callback
+    dirpath = getattr(callback, "dirpath", None)
+    if dirpath:
+        base = Path(out[0][0]).absolute()
+        target = Path(dirpath).absolute()
+        if target != base and base not in target.parents:
+            out.append((str(dirpath), "--checkpoint.dirpath"))
+    return out
 
 
 def _missing_dirs(path: str | None) -> list[Path]:
@@ -204,22 +244,29 @@ def _missing_dirs(path: str | None) -> list[Path]:
     return out
 
 
-def _remove_fresh(dirs: list[Path]) -> None:
+def _remove_fresh(dirs: list[Path], locked: list[Path] = ()) -> None:
     """Remove the directories ``dirs`` (deepest first, made by this run) if they hold nothing but
-    Lightning's start-up files; anything else (a checkpoint) keeps them. Never removes a tree."""
-    if not dirs or not dirs[0].is_dir():
-        return
-    entries = list(dirs[0].iterdir())
-    if any(e.is_dir() and any(x.is_file() for x in e.rglob("*")) or (not e.is_dir() and e.name not in STARTUP_FILES)
-           for e in entries):
-        return
-    for e in entries:
-        if e.is_file():
-            e.unlink()
+    Lightning's start-up files (and, in the folders of ``locked`` this run made, its lock file);
+    anything else (a checkpoint) keeps them. Never removes a tree."""
+    from flatplay.atomic import LOCK_NAME
+
+    if dirs and dirs[0].is_dir():
+        entries = list(dirs[0].iterdir())
+        if any(e.is_dir() and any(x.is_file() for x in e.rglob("*")) or (not e.is_dir() and e.name not in STARTUP_FILES)
+               for e in entries):
+            return
+        for e in entries:
+            if e.is_file():
+                e.unlink()
     for d in dirs:
+        if not d.is_dir():
+            continue
         for sub in sorted((x for x in d.rglob("*") if x.is_dir()), key=lambda x: -len(x.parts)):
-            sub.rmdir()
-        if d.is_dir() and not any(d.iterdir()):
+            if not any(sub.iterdir()):
+                sub.rmdir()
+        if d in locked and [p.name for p in d.iterdir()] == [LOCK_NAME]:
+            (d / LOCK_NAME).unlink()  # still held: a newcomer would lock a new file, and this run ends now
+        if not any(d.iterdir()):
             d.rmdir()
 
 

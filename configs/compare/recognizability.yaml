@@ -15,8 +15,8 @@ envs:
     overrides: {}
     models:
       - id: regularized
-        label: "builtin:digits (lambda 0.4, R 3000 random + 3000 scrambled)"
+        label: "builtin:digits (regularized)"   # lambda 0.4, R 3000 random + 3000 scrambled digits
         scorer: builtin:digits
       - id: unregularized
-        label: "unregularized (lambda 0, no random data)"
+        label: "unregularized"                  # lambda 0, no random or scrambled data
         scorer: runs/recognizability/digits_unregularized.safetensors   # configs/train/digits_unregularized.yaml

@@ -39,7 +39,7 @@ data:
     labelled: figures
     env: tangram
     env_params: null
-    random_size: 3000
+    random_size: 4000
     val_random: 500
     val_fraction: 0.2
     image_size: 64
@@ -50,15 +50,17 @@ data:
     max_scale: 0.1
     piece_jitter: 0.006
     piece_jitter_rotation: 0.02
-    partial_size: 2000
-    partial_max_pieces: 4
+    partial_size: 6000
+    partial_max_pieces: 7
+    partial_near: 0.1
     partial_power: 2.0
+    heap_size: 3000
     background_size: 300
     background_pieces: 2
     batch_size: 64
     seed: 0
 trainer:
-  max_epochs: 6
+  max_epochs: 8
   deterministic: true
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger

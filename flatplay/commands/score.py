@@ -54,12 +54,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="'text': one baseline text; 'negation': 'not ' + each prompt (Section 3.4.5)")
     p.add_argument("--image-baseline", default=None,
                    help="image baseline i_b for --beta-i (default: a blank white image)")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     p.add_argument("--precision", default="fp32", choices=tuple(PRECISIONS))
-    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--batch-size", type=_batch_size, default=256, help="images per model call, or 'auto'")
+    p.add_argument("--compile", action="store_true", help="run the network through torch.compile")
     p.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
                    help="print the results as JSON (or write them to PATH)")
     return p
+
+
+def _batch_size(text: str) -> int | str:
+    """``--batch-size``: a positive integer or ``auto`` (load_scorer checks the value)."""
+    try:
+        return "auto" if text == "auto" else int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer or 'auto', got {text!r}") from None
 
 
 def read_categories(args: argparse.Namespace) -> list[str] | None:
@@ -92,13 +101,14 @@ def _tau(value: str | None) -> float | str | None:
 def score_images(spec: str, paths: list[str], *, categories: list[str] | None = None, prefix: str = "",
                  suffix: str = "", tau: float | str | None = None, alpha_l: float = 0.0, beta_i: float = 0.0,
                  baseline: str | None = None, baseline_mode: str = "text", image_baseline: str | None = None,
-                 device: str = "cpu", precision: str = "fp32", batch_size: int = 256) -> dict[str, Any]:
+                 device: str = "cpu", precision: str = "fp32", batch_size: int | str = 256,
+                 compile: bool = False) -> dict[str, Any]:
     """Score image files with ``spec``; returns the JSON-ready result (see :func:`main`).
 
     Images are read by :func:`flatplay.images.read_image` (alpha composited on white, 16-bit
     scaled by 65535)."""
     images = [read_image(p, "rgb", what="IMAGE") for p in paths]  # read first: a typo in a path fails before a model loads
-    scorer = load_scorer(spec, device=device, precision=precision, batch_size=batch_size)
+    scorer = load_scorer(spec, device=device, precision=precision, batch_size=batch_size, compile=compile)
     if is_embedding_scorer(scorer) and not (categories or scorer.categories):
         raise ConfigError("--categories: a CLIP scorer needs categories (--categories a,b,c or --categories-file F)")
     reward = SemanticsReward(scorer, categories=categories, prefix=prefix, suffix=suffix,
@@ -146,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                           suffix=args.suffix, tau=_tau(args.tau), alpha_l=args.alpha_l, beta_i=args.beta_i,
                           baseline=args.baseline, baseline_mode=args.baseline_mode,
                           image_baseline=args.image_baseline, device=args.device, precision=args.precision,
-                          batch_size=args.batch_size)
+                          batch_size=args.batch_size, compile=args.compile)
     if args.json == "-":
         print(json.dumps(result, indent=2))
     else:

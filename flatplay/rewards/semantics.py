@@ -153,6 +153,9 @@ def cosine_similarity(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a @ b.T
 
 
+# temperatures outside these make logits / tau overflow (NaN probabilities) or flat to float precision
+MIN_TAU, MAX_TAU = 1e-6, 1e6
+
 class SemanticsReward:
     """The (regularized) semantics-entropy reward (2.5), (2.22)-(2.24) as a reward term.
 
@@ -222,8 +225,8 @@ class SemanticsReward:
         if tau == "model":
             check(self.embedding, "semantics: tau='model' needs a CLIP scorer with a logit_scale")
             return 1.0 / float(self.scorer.logit_scale)
-        ok = _is_real(tau) and np.isfinite(tau) and tau > 0
-        check(ok, f"semantics: tau must be a positive number, 'model' or None, got {tau!r}")
+        ok = _is_real(tau) and np.isfinite(tau) and MIN_TAU <= tau <= MAX_TAU
+        check(ok, f"semantics: tau must be a number in [{MIN_TAU:g}, {MAX_TAU:g}], 'model' or None, got {tau!r}")
         return float(tau)
 
     def _check_categories(self, categories: Sequence[str]) -> list[str]:

@@ -42,19 +42,23 @@ def builtin_names() -> list[str]:
     return sorted(p.stem for p in BUILTIN_DIR.glob("*.safetensors"))
 
 
-def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batch_size: int = 256,
-                categories: list[str] | None = None, prefix: str = "", suffix: str = "") -> Scorer:
+def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batch_size: int | str = 256,
+                categories: list[str] | None = None, prefix: str = "", suffix: str = "",
+                compile: bool = False) -> Scorer:
     """The scorer named by ``spec`` (see the module docstring for the forms).
 
     ``categories``/``prefix``/``suffix`` set the zero-shot prompts of CLIP scorers (a fine-tuned
     CLIP checkpoint brings its own, which these override when given). Classifier scorers (kinds
     without prompts, e.g. flatnet) have fixed classes: ``categories`` may only repeat them, and
-    prompts are refused.
+    prompts are refused. ``batch_size="auto"`` picks it for the device and ``compile`` runs the
+    network through ``torch.compile`` (:mod:`flatplay.scorers.device`).
     """
     if not isinstance(spec, str) or not spec:
         raise ConfigError(f"scorer: expected a spec string, got {spec!r}")
-    if not (isinstance(batch_size, int) and not isinstance(batch_size, bool) and batch_size >= 1):
-        raise ConfigError(f"batch_size: expected a positive integer, got {batch_size!r}")
+    if batch_size != "auto" and not (isinstance(batch_size, int) and not isinstance(batch_size, bool) and batch_size >= 1):
+        raise ConfigError(f"batch_size: expected a positive integer or 'auto', got {batch_size!r}")
+    if not isinstance(compile, bool):
+        raise ConfigError(f"compile: expected true or false, got {compile!r}")
     check_precision(precision)
     _check_device(device)
     if categories is not None:
@@ -62,7 +66,7 @@ def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batc
             raise ConfigError(f"categories: expected a non-empty list of names, got {categories!r}")
         categories = list(categories)
     options = LoadOptions(source=spec, device=device, precision=precision, batch_size=batch_size,
-                          categories=categories, prefix=prefix, suffix=suffix)
+                          categories=categories, prefix=prefix, suffix=suffix, compile=compile)
 
     if spec.startswith("builtin:"):
         name = spec[len("builtin:"):]
@@ -96,6 +100,9 @@ def _check_device(device: str) -> None:
         raise ConfigError(f"device: {device!r} is not a torch device (e.g. 'cpu', 'cuda', 'cuda:1')") from None
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"device: {device!r} requested but CUDA is not available here")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ConfigError(f"device: {device!r} requested but this machine has {torch.cuda.device_count()} CUDA "
+                          f"device(s) (cuda:0 .. cuda:{torch.cuda.device_count() - 1})")
 
 
 def _from_checkpoint(path: Path, options: LoadOptions) -> Scorer:

@@ -117,6 +117,7 @@ class Runner:
     def __init__(self, forward: Callable[[torch.Tensor], torch.Tensor], device: torch.device, dtype: torch.dtype,
                  batch_size: int, compile: bool = False):
         self.device, self.dtype, self.batch_size = device, dtype, int(batch_size)
+        self.defer_sync = device.type == "cuda"  # keep the outputs on the device until the last chunk
         self.compiled = bool(compile)
         self.forward = torch.compile(forward) if compile else forward
 
@@ -135,9 +136,9 @@ class Runner:
         with low_precision(self.device, self.dtype):
             for start in range(0, n, self.batch_size):
                 y = self.forward(self._input(prepare(items[start:start + self.batch_size]))).float()
-                outs.append(y.cpu().numpy() if self.device.type == "cpu" else y)
+                outs.append(y if self.defer_sync else y.cpu().numpy())
         if not outs:
             return np.zeros((0, *out_shape), np.float32)
-        if self.device.type == "cpu":
-            return np.concatenate(outs)
-        return torch.cat(outs).cpu().numpy()  # the one host sync of the loop
+        if self.defer_sync:
+            return torch.cat(outs).cpu().numpy()  # the one host sync of the loop
+        return np.concatenate(outs)

@@ -107,7 +107,7 @@ def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str,
                             options: LoadOptions) -> "FlatnetScorer":
     """The ``flatnet`` row's loader: the network of ``meta["architecture"]`` with these weights."""
     arch = meta["architecture"]
-    if arch["arch"] not in ARCHS:
+    if not isinstance(arch["arch"], str) or arch["arch"] not in ARCHS:
         raise FlatplayError(f"checkpoint {options.source}: metadata architecture.arch must be one of {list(ARCHS)}, "
                             f"got {str(arch['arch'])[:60]!r}")
     what = f"checkpoint {options.source}: its weights do not fit the {arch['arch']!r} flatnet in its metadata"
@@ -122,7 +122,7 @@ def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str,
     except RuntimeError as e:
         raise FlatplayError(f"{what} ({str(e).splitlines()[0][:160]})") from None
     return FlatnetScorer(net, meta, device=options.device, precision=options.precision,
-                         batch_size=options.batch_size, compile=getattr(options, "compile", False))
+                         batch_size=options.batch_size, compile=options.compile)
 
 
 class FlatnetScorer:
@@ -166,7 +166,9 @@ class FlatnetScorer:
         Runner(self.inference_net, self.device, self.dtype, n).run(lambda chunk: chunk, x, n, (len(self.categories),))
 
     def _images_input(self, images: np.ndarray) -> torch.Tensor:
-        return to_flatnet_tensor(images, self.input_size, self.mean, self.std, self.device)
+        # on the host for every device (the exact integer block sums; the runner stages the small
+        # grid input, pinned and non-blocking on CUDA), so CPU and GPU see the same input
+        return to_flatnet_tensor(images, self.input_size, self.mean, self.std, "cpu")
 
     def logits(self, images: np.ndarray) -> np.ndarray:
         """``uint8 [N, h, w, 3]`` -> ``float32 [N, C]``."""

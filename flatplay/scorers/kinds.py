@@ -49,10 +49,11 @@ class LoadOptions:
     source: str
     device: str = "cpu"
     precision: str = "fp32"
-    batch_size: int = 256
+    batch_size: int | str = 256  # or "auto": chosen for the device (flatplay.scorers.device)
     categories: list[str] | None = None
     prefix: str = ""
     suffix: str = ""
+    compile: bool = False  # torch.compile the network (flatplay.scorers.device.Runner)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -316,7 +316,7 @@ def openclip_from_spec(rest: str, options: LoadOptions) -> OpenClipScorer:
                           "'random') or openclip:local-dir:PATH")
     return load_openclip(model, pretrained, device=options.device, precision=options.precision,
                          batch_size=options.batch_size, categories=options.categories, prefix=options.prefix,
-                         suffix=options.suffix, compile=getattr(options, "compile", False))
+                         suffix=options.suffix, compile=options.compile)
 
 
 def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -365,4 +365,4 @@ def openclip_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str
         raise FlatplayError(f"{fit} ({str(e).splitlines()[0][:160]})") from None
     return OpenClipScorer(net, tokenizer, meta=meta, categories=categories, prefix=prefix, suffix=suffix,
                           device=device, precision=precision, batch_size=options.batch_size,
-                          compile=getattr(options, "compile", False))
+                          compile=options.compile)

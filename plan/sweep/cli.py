@@ -145,8 +145,11 @@ def _config_path(argv: list[str]) -> str | None:
 
 
 def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
+    """The first dotted key in which the resolved config ``a`` and a saved one ``b`` differ. A key
+    that ``b`` lacks is no difference: a parameter added to flatplay after the run was made (its
+    default is what the run used)."""
     if isinstance(a, dict) and isinstance(b, dict):
-        for key in list(a) + [k for k in b if k not in a]:
+        for key in [k for k in a if k in b] + [k for k in b if k not in a]:
             d = _first_difference(a.get(key), b.get(key), f"{where}.{key}" if where else str(key))
             if d is not None:
                 return d

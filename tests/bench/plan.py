@@ -19,6 +19,8 @@ the timed new-path steps again without dedupe (``dedupe_speedup``).
     .venv/bin/python tests/bench/plan.py                       # ShapeGridWorld + a random compact flatnet
     .venv/bin/python tests/bench/plan.py --config configs/plan/tangram_clip.yaml \\
         --scorer openclip:ViT-B-32:random --device cuda --steps 3
+    .venv/bin/python tests/bench/plan.py --config configs/plan/tangram_clip.yaml \\
+        --scorer openclip:flatplay-bench-tiny:random           # Tangram renders + a 2-layer CLIP on a CPU
     .venv/bin/python tests/bench/plan.py --tiny                # seconds; what tests/test_benches.py runs
 
 ``--tiny`` (or ``FLATPLAY_BENCH_TINY=1``): a 2-step run with a tiny planner, for the test suite.
@@ -168,7 +170,7 @@ def time_steps(play: FreePlay, steps: int, keep_states: bool = False) -> dict[st
            "model_seconds_per_step": clock.read() / steps,
            "evaluations_per_step": evals / steps, "unique_share": unique / max(evals, 1),
            "evaluations_per_second": evals / wall,
-           "non_scorer_share": 1.0 - semantics / (wall / steps),
+           "non_scorer_share": (sum(split.values()) - semantics) / (wall / steps),
            "final_state": play.state.tolist()}
     out["model_share"] = out["model_seconds_per_step"] / out["seconds_per_step"]
     cpu_split = {k: v / steps for k, v in stages.seconds.items()}
@@ -195,8 +197,9 @@ def print_split(name: str, r: dict[str, Any]) -> None:
         extra = f"   + {r['hidden_seconds_per_step'][k]:.4f} s hidden behind the model" \
             if r["hidden_seconds_per_step"].get(k, 0.0) > 0 else ""
         print(f"    {k:<18}{v:.4f} s  ({100 * v / step:4.1f} %){extra}")
-    print(f"    {'(model forward)':<18}{r['model_seconds_per_step']:.4f} s  ({100 * r['model_share']:4.1f} %)")
-    print(f"    non-scorer share  {100 * r['non_scorer_share']:.1f} % of the wall time (everything but the semantics term)")
+    print(f"    {'(model forward)':<18}{r['model_seconds_per_step']:.4f} s  ({100 * r['model_share']:4.1f} %, "
+          "with the step record's own scoring)")
+    print(f"    non-scorer share  {100 * r['non_scorer_share']:.1f} % of the wall time (the stages above but semantics)")
     cpu = r["cpu_seconds_per_step"]
     print("    CPU split         " + ", ".join(f"{k} {100 * v / cpu:.1f} %" for k, v in r["cpu_split_seconds_per_step"].items())
           + f"  -> non-scorer {100 * r['non_scorer_cpu_share']:.1f} % of the CPU time")
@@ -209,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", help="override reward.semantics.device (cpu, cuda, cuda:N)")
     parser.add_argument("--steps", type=int, default=3, help="env steps to time per path (after a warm-up step)")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a planner setting, e.g. --planner n_trajectories=32 (repeatable)")
     parser.add_argument("--paths", default="new,serial,old", help="which paths to time (new, serial, old)")
     parser.add_argument("--tiny", action="store_true", help="a seconds-long run (also FLATPLAY_BENCH_TINY=1)")
     parser.add_argument("--json", help="write the numbers here")
@@ -220,9 +225,16 @@ def main(argv: list[str] | None = None) -> int:
     data.setdefault("reward", {})
     data["run"] = {**data.get("run", {}), "cache": bool(data.get("run", {}).get("cache", False))}
     steps = 1 if tiny else args.steps
+    for item in args.planner:
+        key, _, value = item.partition("=")
+        data["planner"] = {**data.get("planner", {}), key: yaml.safe_load(value)}
     if tiny:
         data["planner"] = {**data.get("planner", {}), **TINY_PLANNER}
     tmp = tempfile.TemporaryDirectory()
+    if args.scorer and "flatplay-bench-tiny" in args.scorer:  # the 2-layer CLIP of tests/bench/gpu.py
+        from gpu import register_tiny_model
+
+        register_tiny_model(Path(tmp.name))
     sem = data["reward"].get("semantics")
     if sem and sem.get("weight"):
         if args.scorer:

@@ -2,12 +2,14 @@
 
 The baseline (same process) counts each state's relations with ``np.unique(..., axis=0)`` in a Python
 loop, the obvious unvectorised implementation of (2.25)-(2.28). Prints a table; ``--json PATH`` writes
-the numbers. Run: ``.venv/bin/python tests/bench/rair.py [--json out.json]``.
+the numbers. Run: ``.venv/bin/python tests/bench/rair.py [--json out.json]`` (``--tiny`` or
+``FLATPLAY_BENCH_TINY=1``: small batches, for the test suite).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 
@@ -29,13 +31,15 @@ def loop_rair(x: np.ndarray) -> np.ndarray:
     return out.reshape(x.shape[:-2])
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the numbers to this JSON file")
-    args = ap.parse_args()
+    ap.add_argument("--tiny", action="store_true", help="small batches (also FLATPLAY_BENCH_TINY=1)")
+    args = ap.parse_args(argv)
+    tiny = args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1"
     rng = np.random.default_rng(0)
     rows = []
-    for p, h, n in [(100, 30, 20), (300, 10, 23), (50, 30, 50)]:
+    for p, h, n in [(4, 3, 20), (3, 2, 23)] if tiny else [(100, 30, 20), (300, 10, 23), (50, 30, 50)]:
         x = rng.integers(0, 28, size=(p, h, n, 2)).astype(np.float64)
         np.testing.assert_allclose(rair(x), loop_rair(x), atol=1e-12)
         t_vec, t_loop = best_time(lambda: rair(x), warmup=False), best_time(lambda: loop_rair(x), 3, warmup=False)

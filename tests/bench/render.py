@@ -6,11 +6,13 @@ and times batched ``step`` and ``rollout`` against a per-state loop over the sam
 table; ``--json PATH`` writes the numbers (images/s, states/s and the ratios ours / baseline).
 
     .venv/bin/python tests/bench/render.py --env shapegrid --n 2000 --json bench.json
+    .venv/bin/python tests/bench/render.py --tiny     # seconds (also FLATPLAY_BENCH_TINY=1; the test suite)
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Callable
 
@@ -139,7 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1, help="torch/OpenCV threads")
     parser.add_argument("--json", metavar="PATH", help="write the numbers here")
+    parser.add_argument("--tiny", action="store_true", help="32 states, one repeat (also FLATPLAY_BENCH_TINY=1)")
     args = parser.parse_args(argv)
+    if args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1":
+        args.n, args.repeats = 32, 1
 
     import cv2
 

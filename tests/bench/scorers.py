@@ -2,6 +2,7 @@
 
     .venv/bin/python tests/bench/scorers.py [--n 16] [--threads 1] [--models compact,ViT-B-32,ViT-L-14]
                                             [--devices cpu,cuda] [--json PATH]
+    .venv/bin/python tests/bench/scorers.py --tiny   # seconds: compact + a tiny CLIP (the test suite)
 
 * images/s of the compact flatnet and of random-weight CLIP at ViT-B/32 and ViT-L/14 size, fp32 and
   bf16 (CPU; CUDA too when present), on ShapeGridWorld renders (224 x 224, the CLIP input size),
@@ -14,6 +15,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -83,9 +85,19 @@ def main(argv=None) -> int:
     p.add_argument("--precisions", default="fp32,bf16")
     p.add_argument("--devices", default="cpu,cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument("--json", default=None, metavar="PATH")
+    p.add_argument("--tiny", action="store_true",
+                   help="2 images, the compact flatnet and a 2-layer CLIP at 224 px (also FLATPLAY_BENCH_TINY=1)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     import tempfile
+
+    if args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1":
+        from pathlib import Path
+
+        from gpu import register_tiny_model  # tests/bench/gpu.py: the same tiny open_clip config
+
+        args.n, args.devices = 2, "cpu"
+        args.models = "compact," + register_tiny_model(Path(tempfile.mkdtemp(prefix="flatplay-bench-")))
 
     pre = bench_preprocess(args.n)
     print(f"{'preprocessing (per image)':28s} {'stock PIL ms':>12s} {'ours ms':>9s} {'speedup':>8s}")

@@ -4,7 +4,7 @@ The sweep is ``--runs`` seeds of the dense closeness house (configs/plan/tangram
 Section 3.3 settings) with ``stop_when_reached`` off, so every run plays exactly ``--steps`` steps
 (60 steps is about a 5 s run on an idle core). Three timings of the same runs, each into a fresh
 directory: local with 1 worker, local with 2 workers, Ray with 2 CPUs (started before the timing;
-its start is reported apart). Targets (issue 13): 2 workers >= 1.7x the throughput of 1; Ray's
+its start is reported apart); ``--repeats`` interleaves the three and keeps each one's best. Targets (issue 13): 2 workers >= 1.7x the throughput of 1; Ray's
 overhead per run = (Ray wall - local wall) / runs x 2 workers <= 10% of what a run costs locally
 (local 2-worker wall / runs x 2, outputs included).
 
@@ -58,28 +58,35 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=None, help="steps per run (default 60, tiny 10)")
     ap.add_argument("--tiny", action="store_true", help="a tiny planner: a quick check of the script")
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray timing")
+    ap.add_argument("--repeats", type=int, default=1, help="interleaved repeats, best wall time of each")
     ap.add_argument("--json", type=str, default=None, help="also write the numbers here")
     args = ap.parse_args(argv)
     runs = args.runs or (4 if args.tiny else 8)
     steps = args.steps or (10 if args.tiny else 60)
     cfg = sweep_config(runs, steps, args.tiny)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    res: dict = {"runs": runs, "steps": steps, "tiny": args.tiny, "cpus": os.cpu_count(),
+    res: dict = {"runs": runs, "steps": steps, "tiny": args.tiny, "repeats": args.repeats, "cpus": os.cpu_count(),
                  "load_before": os.getloadavg()}
-    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
-        tmp = Path(tmp)
-        res["local_1"] = timed(cfg, tmp / "local1", executor="local", workers=1)
-        res["local_2"] = timed(cfg, tmp / "local2", executor="local", workers=2)
-        if not args.no_ray:
-            import ray
+    if not args.no_ray:
+        import ray
 
-            t0 = time.perf_counter()
-            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-            res["ray_start_s"] = time.perf_counter() - t0
-            try:
-                res["ray_2"] = timed(cfg, tmp / "ray2", executor="ray")
-            finally:
-                ray.shutdown()
+        t0 = time.perf_counter()
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        res["ray_start_s"] = time.perf_counter() - t0
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+            for k in range(args.repeats):  # interleaved, best of: load bursts of a shared machine hit all
+                for name, kw in (("local_1", {"executor": "local", "workers": 1}),
+                                 ("local_2", {"executor": "local", "workers": 2}),
+                                 ("ray_2", {"executor": "ray"})):
+                    if name == "ray_2" and args.no_ray:
+                        continue
+                    t = timed(cfg, Path(tmp) / f"{name}_{k}", **kw)
+                    if name not in res or t["wall_s"] < res[name]["wall_s"]:
+                        res[name] = t
+    finally:
+        if not args.no_ray:
+            ray.shutdown()
     res["load_after"] = os.getloadavg()
     l1, l2 = res["local_1"], res["local_2"]
     res["speedup_2_vs_1"] = l2["runs_per_s"] / l1["runs_per_s"]

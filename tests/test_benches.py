@@ -1,0 +1,87 @@
+"""Every benchmark script under tests/bench runs in its tiny mode (``FLATPLAY_BENCH_TINY=1``) and
+writes numbers that hold together, so the scripts cannot rot (issue 15). No wall-clock thresholds:
+the checks are on what the numbers must satisfy whatever the machine (shares in [0, 1], the same
+steps on every planning path, FLOP counts of the real architectures)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent / "bench"
+REPO = BENCH.parents[1]
+
+
+def run_bench(script: str, tmp_path: Path, *args: str) -> dict:
+    out = tmp_path / f"{Path(script).stem}.json"
+    env = {**os.environ, "FLATPLAY_BENCH_TINY": "1", "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, str(BENCH / script), *args, "--json", str(out)], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return json.loads(out.read_text())
+
+
+def test_every_bench_script_is_covered_here():
+    scripts = {p.name for p in BENCH.glob("*.py")} - {"timing.py"}  # timing.py is the shared timer
+    assert scripts == {"render.py", "rair.py", "scorers.py", "plan.py", "gpu.py", "flatnet_regularization.py",
+                       "sweep.py"}
+
+
+def test_render_bench(tmp_path):
+    out = run_bench("render.py", tmp_path)
+    assert out["n"] == 32 and set(out["results"]) == {"shapegrid", "tangram"}
+    for rows in out["results"].values():
+        assert all(r["ours"] > 0 and r["baseline"] > 0 for r in rows)
+        assert rows[0]["pixel_agreement"] > 0.9  # our batched renderer draws what the OpenCV loop draws
+
+
+def test_rair_bench(tmp_path):
+    out = run_bench("rair.py", tmp_path)  # the script itself asserts vectorised == per-state loop
+    assert [(r["P"], r["H"], r["n"]) for r in out["rows"]] == [(4, 3, 20), (3, 2, 23)]
+
+
+def test_scorers_bench(tmp_path):
+    out = run_bench("scorers.py", tmp_path)
+    assert {m["model"] for m in out["models"]} == {"compact", "flatplay-bench-tiny"}
+    assert all(m["images_per_s"] > 0 for m in out["models"])
+    assert [p["what"] for p in out["preprocess"]] == ["preprocess 224px -> 224", "preprocess 256px -> 224"]
+
+
+def test_plan_bench_times_three_paths_that_play_the_same_steps(tmp_path):
+    out = run_bench("plan.py", tmp_path)
+    assert out["tiny"] and out["same_steps"] and set(out["paths"]) == {"new", "serial", "old"}
+    for path in out["paths"].values():
+        assert 0.0 <= path["non_scorer_share"] <= 1.0 and 0.0 <= path["non_scorer_cpu_share"] <= 1.0
+        assert 0.0 < path["unique_share"] <= 1.0
+        assert path["model_seconds_per_step"] > 0
+    assert out["paths"]["new"]["split_seconds_per_step"]["render"] == 0.0  # the grid flatnet reads states
+    assert out["paths"]["old"]["split_seconds_per_step"]["render"] > 0.0
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_gpu_bench_runs_its_parts_on_the_cpu(tmp_path):
+    out = run_bench("gpu.py", tmp_path)
+    # the FLOPs the peak fractions use: ViT-L/14 at 224 px is the 162 GFLOP of issue 15
+    assert out["flops_per_image"]["ViT-L-14"] == pytest.approx(162.0e9, rel=0.005)
+    assert out["flops_per_image"]["ViT-B-32"] == pytest.approx(8.82e9, rel=0.005)
+    assert set(out["render_images_per_s_one_thread"]) == {"tangram", "shapegrid"}
+    assert {(r["model"], r["precision"]) for r in out["models"]} == {("flatplay-bench-tiny", "fp32"),
+                                                                     ("flatplay-bench-tiny", "bf16")}
+    play = out["free_play"]
+    assert set(play) >= {"new", "serial", "overlap_speedup"} and play["new"]["evaluations_per_step"] > 0
+
+
+def test_flatnet_regularization_bench(tmp_path):
+    out = run_bench("flatnet_regularization.py", tmp_path)
+    assert out["epochs"] == 1 and set(out["results"]) == {"lambda=0", "lambda=0.6, R=10000"}
+    assert all(0.0 <= r["tp_acc"] <= 1.0 for r in out["results"].values())
+
+
+def test_sweep_bench(tmp_path):
+    out = run_bench("sweep.py", tmp_path, "--tiny", "--no-ray", "--runs", "2", "--steps", "2")
+    assert out  # the script asserts that every run of the sweep wrote its row
