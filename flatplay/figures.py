@@ -175,3 +175,31 @@ def displace_pieces(state: np.ndarray, rng: np.random.Generator, pieces, box=Non
             poses[p] = fallback
     out[:28] = poses.reshape(-1)
     return out
+
+
+def move_group(state: np.ndarray, rng: np.random.Generator, pieces, max_tries: int = 100) -> np.ndarray:
+    """The figure with the pieces ``pieces`` moved together, rigidly: turned by a random angle about
+    their mean pivot and shifted to a random place where all their corners lie in the canvas,
+    rejection-sampled (``max_tries``) to overlap none of the other pieces (the last candidate is kept
+    otherwise). A figure split this way keeps its parts but loses its arrangement."""
+    out = np.array(state, dtype=np.float64)
+    group = np.atleast_1d(np.asarray(pieces, dtype=np.int64))
+    others = np.setdiff1d(np.arange(7), group)
+    base = out[:28].reshape(7, 4).copy()
+    for _ in range(max_tries):
+        cand = np.array(base)
+        theta = rng.uniform(0.0, 2.0)
+        c, s = math.cos(math.pi * theta), math.sin(math.pi * theta)
+        centre = cand[group, :2].mean(axis=0)
+        cand[group, :2] = centre + (cand[group, :2] - centre) @ np.array([[c, s], [-s, c]])
+        cand[group, 2] = (cand[group, 2] + theta) % 2.0
+        low, high = figure_bounds(np.concatenate([cand.reshape(-1), [0.0, 0.0]]), group)
+        lo, hi = -low, 1.0 - high
+        if (lo > hi).any():
+            continue
+        cand[group, :2] += rng.uniform(lo, hi)
+        out[:28] = cand.reshape(-1)
+        verts = geo.piece_vertices(cand)
+        if not len(others) or not geo.overlaps(verts[group][:, None], verts[others][None]).any():
+            break
+    return out

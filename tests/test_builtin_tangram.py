@@ -157,7 +157,7 @@ def test_partial_figures_and_background_get_the_stated_targets():
 
 def _subset_areas():
     area = piece_area_fractions()
-    return [float(area[[p for p in range(7) if m >> p & 1]].sum()) for m in range(1, 128)]
+    return [float(area[[p for p in range(7) if m >> p & 1]].sum()) for m in range(128)]
 
 
 def test_data_options_are_checked():

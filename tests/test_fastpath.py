@@ -114,7 +114,8 @@ def test_relu_after_the_pool_is_the_same_network():
         net = build_flatnet(arch, 10, size).eval()
         moved = inference_order(net)
         kinds = [type(m).__name__ for m in moved]
-        assert "MaxPool2d" in kinds and kinds.index("MaxPool2d") < max(i for i, k in enumerate(kinds[:6]) if k == "ReLU")
+        last_relu = max(i for i, k in enumerate(kinds[:6]) if k == "ReLU")
+        assert "MaxPool2d" in kinds and kinds.index("MaxPool2d") < last_relu
         x = torch.randn(17, 1, size, size) * 3
         with torch.no_grad():
             assert torch.equal(moved(x), net(x))

@@ -103,7 +103,8 @@ def test_flatplay_score(tmp_path, capsys):
     grid[:, :3] = 1.0
     expected = softmax(weight @ grid.reshape(-1) + bias)
     for spec, want in ((str(path), expected), ("gridlinear:0", expected)):
-        assert flatplay_main(["score", spec, str(tmp_path / "left.png"), "--json", str(tmp_path / "out.json")]) == 0
+        assert flatplay_main(["score", spec, str(tmp_path / "left.png"), "--no-register", "--json",
+                              str(tmp_path / "out.json")]) == 0  # the raw image (the export has a grid render)
         result = json.loads((tmp_path / "out.json").read_text())
         (row,) = result["images"]
         assert result["categories"] == CATEGORIES

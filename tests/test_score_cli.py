@@ -57,7 +57,7 @@ def test_table_and_json_file(tiny_clip_spec, image_files, tmp_path, capsys):
 
 
 def test_flatnet_uses_the_checkpoint_classes(tiny_flatnet_export, image_files, capsys):
-    assert cli(["score", str(tiny_flatnet_export), image_files[2], "--json"]) == 0
+    assert cli(["score", str(tiny_flatnet_export), image_files[2], "--no-register", "--json"]) == 0  # the raw image
     r = json.loads(capsys.readouterr().out)["images"][0]
     assert list(r["probs"]) == list("0123456789")
     logits = load_scorer(str(tiny_flatnet_export)).logits(iio.imread(image_files[2])[None])[0]

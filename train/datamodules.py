@@ -35,7 +35,7 @@ from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.figures import (augment_figure, displace_pieces, figure_bounds, figure_names, figure_state,
-                              jitter_pieces, mirror_figure, piece_area_fractions, place_figure)
+                              jitter_pieces, mirror_figure, move_group, piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
 from train.resume import SeededShuffle
@@ -214,12 +214,15 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             about the figure's centre (in pixels: the pieces have one size in the env itself).
         piece_jitter, piece_jitter_rotation: move every piece of an augmented figure on its own by
             up to this much (canvas units, units of pi; :func:`flatplay.figures.jitter_pieces`).
-        partial_size: figures with pieces missing or displaced, made from the training split
-            (``labelled="figures"``): ``k`` of 1..``partial_max_pieces`` pieces are removed (not
-            drawn) or moved to random free places (:func:`flatplay.figures.displace_pieces`), one or
-            the other with probability 1/2; a displaced piece lands anywhere in the canvas or, half
-            the time, near the figure (within ``partial_near`` canvas units of its bounding box;
-            with k = 7 that is a compact heap of pieces that is no figure); the target is ``w * onehot + (1 - w) * uniform`` with
+        partial_size: figures with pieces missing, displaced or split off, made from the training
+            split (``labelled="figures"``), each kind a third of them: ``k`` of 1..``partial_max_pieces``
+            pieces are removed (not drawn), or moved to random free places
+            (:func:`flatplay.figures.displace_pieces`: anywhere in the canvas or, half the time, near
+            the figure, within ``partial_near`` canvas units of its bounding box; with k = 7 a compact
+            heap of pieces that is no figure), or the figure is split into 2 or 3 random groups and
+            every group but the largest (by area) is moved rigidly elsewhere
+            (:func:`flatplay.figures.move_group`: the parts stay, the arrangement goes; ``k`` = the
+            pieces moved); the target is ``w * onehot + (1 - w) * uniform`` with
             ``w = (1 - a) ** partial_power`` and ``a`` the share of the figure's area the ``k`` pieces
             cover. Trained like the random renders (cross-entropy to the target, no entropy term).
         heap_size: random arrangements of the reset distribution with 2 to 5 of their pieces heaped
@@ -407,8 +410,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
 
     def _partial(self, states: np.ndarray, labels: np.ndarray, zoom: np.ndarray, n: int, seed: int,
                  width: int) -> list[torch.Tensor]:
-        """``[x, soft target [n, width], labelled False]``: figures of ``states`` with pieces missing
-        or displaced (see the class docstring)."""
+        """``[x, soft target [n, width], labelled False]``: figures of ``states`` with pieces missing,
+        displaced or split off (see the class docstring)."""
         h = self.hparams
         rng = np.random.default_rng(seed)
         area = piece_area_fractions()
@@ -418,7 +421,15 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         for i, j in enumerate(pick):
             k = int(rng.integers(1, h.partial_max_pieces + 1))
             pieces = rng.choice(7, size=k, replace=False)
-            if rng.random() < 0.5 and k < 7:
+            kind = rng.integers(3)
+            if kind == 2:  # split into groups; all but the largest move (k is then the moved pieces)
+                group = rng.integers(int(rng.integers(2, 4)), size=7)
+                kept = max(set(group.tolist()), key=lambda g: area[group == g].sum())
+                pieces = np.flatnonzero(group != kept)
+                for g in set(group.tolist()) - {kept}:
+                    out[i] = move_group(out[i], rng, np.flatnonzero(group == g))
+                keep.append(None)
+            elif kind == 0 and k < 7:
                 keep.append(tuple(int(p) for p in np.setdiff1d(np.arange(7), pieces)))
             else:
                 box = None

@@ -55,7 +55,8 @@ def load_scorer(spec: str, *, device: str = "cpu", precision: str = "fp32", batc
     """
     if not isinstance(spec, str) or not spec:
         raise ConfigError(f"scorer: expected a spec string, got {spec!r}")
-    if batch_size != "auto" and not (isinstance(batch_size, int) and not isinstance(batch_size, bool) and batch_size >= 1):
+    whole = isinstance(batch_size, int) and not isinstance(batch_size, bool)
+    if batch_size != "auto" and not (whole and batch_size >= 1):
         raise ConfigError(f"batch_size: expected a positive integer or 'auto', got {batch_size!r}")
     if not isinstance(compile, bool):
         raise ConfigError(f"compile: expected true or false, got {compile!r}")

@@ -236,11 +236,11 @@ def free_play(device: str, model: str, steps: int, serial_steps: int, planner: d
 
 
 def print_rates(rows: list[dict[str, Any]], flops: dict[str, float]) -> None:
-    print(f"{'model':9s} {'prec':5s} {'batch':>5s} {'model img/s':>12s} {'scorer img/s':>13s} "
+    print(f"{'model':20s} {'prec':5s} {'batch':>5s} {'model img/s':>12s} {'scorer img/s':>13s} "
           f"{'TFLOP/s':>8s} {'of peak':>8s} {'scorer/peak':>11s}")
     for r in rows:
         frac = lambda v: f"{100 * v:7.1f}%" if v is not None else "     n/a"  # noqa: E731
-        print(f"{r['model']:9s} {r['precision']:5s} {r['batch']:5d} {r['images_per_s_model']:12.1f} "
+        print(f"{r['model']:20s} {r['precision']:5s} {r['batch']:5d} {r['images_per_s_model']:12.1f} "
               f"{r['images_per_s_scorer']:13.1f} {r['tflops_model']:8.1f} {frac(r['peak_fraction_model'])} "
               f"{frac(r['peak_fraction_scorer']):>11s}")
 

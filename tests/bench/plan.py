@@ -138,6 +138,7 @@ def time_steps(play: FreePlay, steps: int, keep_states: bool = False) -> dict[st
     """Warm-up step, then ``steps`` timed steps: wall and CPU seconds, stage split (exposed and
     hidden seconds), the model's forward, evaluations and unique share."""
     stages = StageCPU(play)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     play.step()  # warm-up (first model call, allocations)
     stages.reset()
     clock = ModelClock(play.reward)
@@ -161,6 +162,8 @@ def time_steps(play: FreePlay, steps: int, keep_states: bool = False) -> dict[st
         evals += rec["evaluations"]
         unique += rec["unique_evaluations"]
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    episode = {"steps": steps + 1, "wall_seconds": time.perf_counter() - wall0,
+               "cpu_seconds": time.process_time() - cpu0}
     if keep_states:
         play.reward.parts = real_parts
     split = {k: v / steps for k, v in play.timings.items()}
@@ -171,7 +174,7 @@ def time_steps(play: FreePlay, steps: int, keep_states: bool = False) -> dict[st
            "evaluations_per_step": evals / steps, "unique_share": unique / max(evals, 1),
            "evaluations_per_second": evals / wall,
            "non_scorer_share": (sum(split.values()) - semantics) / (wall / steps),
-           "final_state": play.state.tolist()}
+           "final_state": play.state.tolist(), "with_warm_up": episode}
     out["model_share"] = out["model_seconds_per_step"] / out["seconds_per_step"]
     cpu_split = {k: v / steps for k, v in stages.seconds.items()}
     cpu_split["optimizer"] = max(cpu / steps - sum(cpu_split.values()), 0.0)  # the rest of the process CPU
@@ -199,9 +202,11 @@ def print_split(name: str, r: dict[str, Any]) -> None:
         print(f"    {k:<18}{v:.4f} s  ({100 * v / step:4.1f} %){extra}")
     print(f"    {'(model forward)':<18}{r['model_seconds_per_step']:.4f} s  ({100 * r['model_share']:4.1f} %, "
           "with the step record's own scoring)")
-    print(f"    non-scorer share  {100 * r['non_scorer_share']:.1f} % of the wall time (the stages above but semantics)")
+    print(f"    non-scorer share  {100 * r['non_scorer_share']:.1f} % of the wall time "
+          "(the stages above but semantics)")
     cpu = r["cpu_seconds_per_step"]
-    print("    CPU split         " + ", ".join(f"{k} {100 * v / cpu:.1f} %" for k, v in r["cpu_split_seconds_per_step"].items())
+    shares = ", ".join(f"{k} {100 * v / cpu:.1f} %" for k, v in r["cpu_split_seconds_per_step"].items())
+    print("    CPU split         " + shares
           + f"  -> non-scorer {100 * r['non_scorer_cpu_share']:.1f} % of the CPU time")
 
 
@@ -215,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
                         help="override a planner setting, e.g. --planner n_trajectories=32 (repeatable)")
     parser.add_argument("--paths", default="new,serial,old", help="which paths to time (new, serial, old)")
+    parser.add_argument("--episode", action="store_true",
+                        help="time the config's whole episode (run.max_steps steps, warm-up included)")
     parser.add_argument("--tiny", action="store_true", help="a seconds-long run (also FLATPLAY_BENCH_TINY=1)")
     parser.add_argument("--json", help="write the numbers here")
     args = parser.parse_args(argv)
@@ -224,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     data = yaml.safe_load(Path(args.config).read_text()) if args.config else json.loads(json.dumps(DEFAULT))
     data.setdefault("reward", {})
     data["run"] = {**data.get("run", {}), "cache": bool(data.get("run", {}).get("cache", False))}
-    steps = 1 if tiny else args.steps
+    steps = 1 if tiny else (int(data["run"].get("max_steps", 100)) - 1 if args.episode else args.steps)
     for item in args.planner:
         key, _, value = item.partition("=")
         data["planner"] = {**data.get("planner", {}), key: yaml.safe_load(value)}
@@ -244,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
         if not sem.get("scorer") or tiny and not args.scorer:
             from flatplay.envs import make_core
 
-            sem["scorer"] = random_flatnet(Path(tmp.name), make_core(data["env"]["name"], **data["env"].get("params", {})))
+            core = make_core(data["env"]["name"], **data["env"].get("params", {}))
+            sem["scorer"] = random_flatnet(Path(tmp.name), core)
     cfg = from_dict(data)
     models: dict = {}
     start = None
@@ -297,6 +305,10 @@ def main(argv: list[str] | None = None) -> int:
         if name in results:
             print(f"new vs {name} path: {result[f'speedup_vs_{name}_wall']:.2f}x wall, "
                   f"{result[f'speedup_vs_{name}_cpu']:.2f}x CPU per step")
+    for name, r in results.items():
+        e = r["with_warm_up"]
+        print(f"[{name}] {e['steps']} steps with the warm-up: {e['wall_seconds']:.1f} s wall, "
+              f"{e['cpu_seconds']:.1f} s CPU")
     print(f"same steps on every path: {same}")
     print(f"scoring every imagined state {every_state:.4f} s / step vs deduped {deduped:.4f} s "
           f"({result['dedupe_speedup']:.2f}x)")
