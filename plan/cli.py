@@ -34,7 +34,7 @@ from tqdm import tqdm
 from flatplay import atomic, short
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError
-from plan import config
+from plan import config, estimate
 from plan.config import EnvConfig, PlanConfig, PlannerConfig, RunConfig, from_dict, validate
 from plan.freeplay import FreePlay, build
 from plan.plots import plot_aggregate
@@ -45,6 +45,8 @@ SECTIONS = ("env", "reward", "planner", "run")
 
 
 MAX_SEEDS = 10_000  # one command plays at most this many seeds (each is a full run)
+# the progress bar's steps may be fractional (it moves per iCEM iteration): one decimal
+BAR_FORMAT = "{l_bar}{bar}| {n:.1f}/{total_fmt} [{elapsed}<{remaining}, {rate_fmt}{postfix}]"
 
 
 def parse_seeds(text: str | None) -> list[int] | None:
@@ -203,6 +205,12 @@ def play_all(cfg: PlanConfig, out: Path, seeds: list[int] | None, resume: bool =
     found = [RunDir(run_dir).check(run_cfg, resume, overwrite, core=core) for run_dir, run_cfg in runs]
     models: dict[tuple, Any] = {}  # each scorer is loaded once for all seeds
     first = build(runs[0][1], models)  # refuses a misfit scorer before anything is written
+    if progress:  # say what will happen: one line when the runs would take long (plan.estimate)
+        left = sum(run_cfg.run.max_steps - (saved.step if saved is not None and saved.arrays is not None else 0)
+                   for (_, run_cfg), saved in zip(runs, found) if saved is None or saved.summary is None)
+        line = estimate.warning(estimate.estimate(first, left), cfg, runs=len(runs)) if left > 0 else None
+        if line:
+            print(line, flush=True)
     with RunDir(out).lock() if seeds is not None else contextlib.nullcontext():
         summaries = []
         for i, ((run_dir, run_cfg), seed, saved) in enumerate(zip(runs, seeds or [None], found)):
@@ -224,23 +232,33 @@ def play_all(cfg: PlanConfig, out: Path, seeds: list[int] | None, resume: bool =
 
 def play_one(setup, out: Path, resume: bool, progress: bool, label: str = "",
              hooks: dict[str, list] | None = None, overwrite: bool = False) -> dict[str, Any]:
-    """One episode into ``out`` with a progress bar (reward, top class, evaluations per second)."""
+    """One episode into ``out`` with a progress bar (reward, top class, evaluations per second) that
+    moves within a step too: a fraction of a step per iCEM iteration (postfix ``iCEM i/n``)."""
     hooks = hooks or {}
     with plan_tracking(setup.cfg, out, resume=resume, core=setup.core) as tracked:  # run.wandb, before step 1
-        bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False) if progress else None
+        bar = tqdm(total=setup.cfg.run.max_steps, desc=label or "plan", unit="step", leave=False,
+                   bar_format=BAR_FORMAT) if progress else None
+        post: dict[str, str] = {}
 
         def show(record: dict[str, Any], state: Any) -> None:
             bar.n = record["step"]
-            post = {"reward": f"{record['reward']:.3f}"}
+            post.clear()
+            post["reward"] = f"{record['reward']:.3f}"
             if record.get("top_class") is not None:
                 post["top"] = f"{record['top_class']} {record['top_prob']:.2f}"
             post["evals/s"] = f"{record['evaluations'] / max(record['seconds'], 1e-9):.0f}"
             bar.set_postfix(post, refresh=False)
             bar.refresh()
 
+        def inner(done: float, n_iterations: int) -> None:  # within a step, before its record
+            bar.n = play.t + done / n_iterations
+            bar.set_postfix({**post, "iCEM": f"{done:.2g}/{n_iterations}"}, refresh=False)
+            bar.refresh()
+
         on_step = ([show] if bar is not None else []) + list(hooks.get("on_step", ())) + tracked.on_step
         play = FreePlay(setup, on_start=hooks.get("on_start", ()), on_step=on_step,
-                        on_end=list(hooks.get("on_end", ())) + tracked.on_end)
+                        on_end=list(hooks.get("on_end", ())) + tracked.on_end,
+                        on_iteration=[inner] if bar is not None else [])
         try:
             return play.run(out, resume=resume, overwrite=overwrite)
         finally:

@@ -82,18 +82,23 @@ class FreePlay:
     Hooks (e.g. experiment tracking), each a list of callables: ``on_start(run_dir)`` when
     :meth:`run` has prepared the run directory (fresh or resumed), ``on_step(record, state)`` after
     every step's record is saved (``state [D]``: the new real state, e.g. to render milestones),
-    ``on_end(run_dir)`` after the outputs are written.
+    ``on_end(run_dir)`` after the outputs are written; ``on_iteration(done, n)`` within a step:
+    ``done`` (a float in (0, n]) of its n planner iterations are scored, told after every iteration
+    and after every chunk of images a slow model scored (e.g. to move a progress bar before the
+    step ends).
     """
 
     def __init__(self, setup: Setup, on_start: Iterable[Callable[[Path], None]] = (),
                  on_step: Iterable[Callable[[dict[str, Any], np.ndarray], None]] = (),
-                 on_end: Iterable[Callable[[Path], None]] = ()):
+                 on_end: Iterable[Callable[[Path], None]] = (),
+                 on_iteration: Iterable[Callable[[int, int], None]] = ()):
         self.setup = setup
         self.core = setup.core
         self.planner = setup.planner
         self.reward = setup.reward
         self.names = self.reward.names
         self.on_start, self.on_step, self.on_end = list(on_start), list(on_step), list(on_end)
+        self.on_iteration = list(on_iteration)
         self.records: list[dict[str, Any]] = []
         self.timings = {"rollout": 0.0, "render": 0.0, **{n: 0.0 for n in self.names}, "optimizer": 0.0}
 
@@ -119,13 +124,28 @@ class FreePlay:
     # planning ----------------------------------------------------------------------------------------
     def cost_fn(self, t: int) -> Callable[[np.ndarray], np.ndarray]:
         """``actions [P, H, A] -> costs [P, H]`` = -(2.29) at env step ``t`` of the imagined states
-        (2.32)-(2.34)."""
+        (2.32)-(2.34). Each call is one planner iteration (the ``on_iteration`` hooks hear of it)."""
+        calls = [0]
+        n = self.planner.n_inner_iterations
+
+        def chunk_done(done: int, total: int) -> None:
+            for hook in self.on_iteration:
+                hook(calls[0] + done / total, n)
+
         def cost(actions: np.ndarray) -> np.ndarray:
             t0 = time.perf_counter()
             states, _ = self.core.rollout(self.state, actions)
             self.timings["rollout"] += time.perf_counter() - t0
             p, h, d = states.shape
-            return -self.reward.total(states.reshape(p * h, d), t).reshape(p, h)
+            self.reward.progress = chunk_done if self.on_iteration else None
+            try:
+                costs = -self.reward.total(states.reshape(p * h, d), t).reshape(p, h)
+            finally:
+                self.reward.progress = None
+            calls[0] += 1
+            for hook in self.on_iteration:
+                hook(float(calls[0]), n)
+            return costs
         return cost
 
     def step(self) -> dict[str, Any]:

@@ -19,7 +19,8 @@ document order):
 How they run (``-m docs``; several minutes, so the normal suite skips it): the tracked and untracked
 non-ignored files are copied into a temporary folder (what a clone holds once the work tree is
 committed; no ``runs/``), ``.venv`` there is a link to the virtual environment running this test
-(nothing is installed) and ``PYTHONPATH`` points at the copy, so the copy's code runs. Every command
+(nothing is installed; the copy's scripts/setup.sh is a stub, so no script can pip-install the copy
+into it) and ``PYTHONPATH`` points at the copy, so the copy's code runs. Every command
 runs there with ``bash -c`` in document order (a later command may use what an earlier one wrote,
 e.g. a checkpoint) under ``FLATPLAY_SHORT=1``, the short mode of :mod:`flatplay.short` that caps
 steps, planner budgets, epochs, batches and sample counts in the config loaders of plan, demo,
@@ -60,8 +61,8 @@ TIMEOUT_S = 1200  # one command (a study script trains 12 short models)
 
 # (regex on the command, reason): documented commands that are not run
 SKIPPED: list[tuple[str, str]] = [
-    (r"^bash scripts/test\.sh\b", "runs the test suite, which holds this test (recursion); CI runs it"),
-    (r"^bash scripts/setup\.sh\b", "the install itself (pip into .venv); this test reuses the installed .venv"),
+    (r"^((ba)?sh )?(\./)?scripts/test\.sh\b", "runs the test suite, which holds this test (recursion); CI runs it"),
+    (r"^((ba)?sh )?(\./)?scripts/setup\.sh\b", "the install itself (pip into .venv); this test reuses the installed .venv"),
     (r"^(\S+/)?pip3? install\b|^python3? -m (pip|venv)\b", "an install command"),
     (r"^git clone\b|^cd flatplay\b", "the fresh clone itself is what this test makes"),
     (r"\bmake_builtin\.sh\b.*--check\b", "byte-identity needs the full training; CI's -m rebuild step runs it"),
@@ -71,7 +72,7 @@ SKIPPED: list[tuple[str, str]] = [
 
 # (regex, replacement, reason): run in the nearest runnable form
 REPLACED: list[tuple[str, str, str]] = [
-    (r"^bash scripts/demo\.sh\b", "flatplay demo",
+    (r"^((ba)?sh )?(\./)?scripts/demo\.sh\b", "flatplay demo",
      "demo.sh = setup.sh (the install; not run on the shared .venv) + the flatplay demo it runs"),
     (r"(\bmake_builtin\.sh\b.*?)\s--install\b", r"\1", "--install would replace the copy's shipped model by a short-mode one"),
     (r"--trainer\.devices[ =](?!1\b)\d+", "--trainer.devices 1 --trainer.accelerator cpu", "needs GPUs: one CPU device"),
@@ -286,7 +287,7 @@ def test_adaptations_skip_installs_and_replace_what_needs_gpus_clusters_or_the_n
     def run(text):
         return adapt(Command("X.md", 1, text)).run
 
-    assert run("bash scripts/test.sh") is None
+    assert run("bash scripts/test.sh") is None and run("./scripts/setup.sh") is None
     assert run("bash scripts/demo.sh --seed 3") == "flatplay demo --seed 3"
     assert run("flatplay train --config c.yaml --trainer.devices 4 --trainer.strategy ddp") == \
         "flatplay train --config c.yaml --trainer.devices 1 --trainer.accelerator cpu --trainer.strategy ddp"
@@ -365,6 +366,9 @@ def fresh_copy(dest: Path, root: Path = ROOT) -> Path:
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(root / rel, dest / rel)
     (dest / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
+    setup = dest / "scripts" / "setup.sh"
+    if setup.exists():  # a script that calls it must not pip-install the copy into the shared .venv
+        setup.write_text("#!/usr/bin/env bash\necho 'setup.sh: skipped (the documented-commands test reuses .venv)'\n")
     return dest
 
 

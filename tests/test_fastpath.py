@@ -282,11 +282,11 @@ class _Memory:
 
 def test_auto_batch_size_from_the_probe_by_hand():
     mem = _Memory(free_bytes=10**9, per_item=10**6)
-    assert auto_batch_size(mem.run, mem) == 600  # 0.6 * 1e9 / 1e6
+    assert auto_batch_size(mem.run, mem, limit=1024) == 600  # 0.6 * 1e9 / 1e6
     mem = _Memory(free_bytes=10**9, per_item=3 * 10**6)
     assert auto_batch_size(mem.run, mem) == 200  # 0.6 * 1e9 / 3e6 = 200 (a multiple of 8)
     mem = _Memory(free_bytes=10**12, per_item=10**6)
-    assert auto_batch_size(mem.run, mem) == 1024  # the limit
+    assert auto_batch_size(mem.run, mem) == 512  # the limit
     mem = _Memory(free_bytes=10**6, per_item=10**6)
     assert auto_batch_size(mem.run, mem) == 8  # at least one multiple
     assert resolve_batch_size("auto", torch.device("cpu"), lambda n: None) == CPU_BATCH

@@ -128,7 +128,7 @@ def test_framing_is_why_a_font_three_read_as_one(digits_model):
     assert framed.cells[:, 1].min() == 0 and framed.cells[:, 1].max() == 27  # the full height, like the digits
     p_whole, p_framed = (softmax(digits_model.logits(to_image(r, grid)[None]))[0] for r in (whole, framed))
     assert np.argmax(p_whole) == 1 and p_whole[1] > 0.3       # measured 0.37
-    assert p_framed[1] < 0.05 and p_framed[3] > 0.1          # measured 0.01 and 0.27
+    assert p_framed[1] < 0.05 and p_framed[3] > 0.1          # measured 0.02 and 0.33 (its top: "9", 0.40)
 
 
 def softmax(z):
@@ -150,7 +150,7 @@ def test_polarity_and_contrast_on_photo_like_pictures():
         reg = register(photo, invert="auto", fit=True, max_objects=20)
         assert reg.inverted == (ink < background)
         same = len(set(map(tuple, reg.cells.tolist())) & set(map(tuple, reference.cells.tolist())))
-        assert same >= 16, (background, ink, same)  # a few cells move with the noise
+        assert same >= 17, (background, ink, same)  # measured 20 of 20 each
     assert not dark_on_light(np.zeros((10, 10)))             # uniform: nothing to invert
     assert fit_strokes(np.full((10, 10), 0.5), 28, 28).max() == 0  # and nothing to frame
     assert len(register(np.full((12, 9), 0.7), fit=True, invert="auto")) == 0

@@ -292,7 +292,11 @@ def test_grid_sorts_and_filters_in_chromium(browser, runs, site, tmp_path):
         assert len(card.find_elements(By.TAG_NAME, "img")) == 2
         text = card.text
         assert f"{all_runs[label]['reward']:.4g}" in text and all_runs[label]["top_class"] in text
-        assert ("judge\n7 (0.81), recognized, not agreed" in text) == ("judge" in all_runs[label])
+        verdict = all_runs[label].get("judge")
+        assert ("judge\n" in text) == (verdict is not None)
+        if verdict is not None:
+            assert f"judge\n{verdict['category']} ({verdict['score']:.2f})" in text
+            assert ("not recognized" not in text) == bool(verdict["recognized"])
     # sort by reward, then descending
     Select(browser.find_element(By.ID, "sort-key")).select_by_value("reward")
     by_reward = sorted(all_runs, key=lambda k: all_runs[k]["reward"])

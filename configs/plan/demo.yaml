@@ -1,9 +1,11 @@
 # `flatplay demo`: the README's first command. Free play on ShapeGridWorld (the default config the
 # shipped model was trained for) with builtin:digits, sized for at most 3 minutes on two CPU cores:
 # a shorter horizon and fewer trajectories than Table B.1 (16 / 128), and the score cache on.
-# 120 steps (each of the 20 pixels moved 6 times) take 22-28 s on two CPU cores (seeds 0-4) with the
-# fast flatnet path (integer cell sums + channels_last, flatplay/scorers/preprocess.py); 40 steps
-# were too few to gather 20 scattered pixels into a stroke. Measured on seeds 0-2 (builtin lambda 0.4,
+# 120 steps (each of the 20 pixels moved 6 times) plan in about 10 CPU-seconds (seed 0; the whole
+# command 16-19 CPU-s; issue 15): the flatnet reads its 28 x 28 input from the states, no image is
+# drawn (FlatnetScorer.state_logits, ShapeGridCore.block_sums), and RaIR runs beside the model
+# (TotalReward overlap); the run is bit-identical to the render path. 40 steps were too few to
+# gather 20 scattered pixels into a stroke. Measured on seeds 0-2 (builtin lambda 0.4,
 # R 3000): RaIR weight 1.0 let one seed collapse into RaIR-only lines at p 0.11; with a constant
 # 0.5 seed 4 did the same (its random start is so flat that RaIR's larger differences swamped the
 # semantic ones). iCEM ranks costs, so semantics alone, however flat, still orders the samples:

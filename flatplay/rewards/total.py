@@ -97,7 +97,9 @@ class TotalReward:
     thread spent on (or waited for) each stage, so they add up to at most the elapsed time;
     ``hidden`` the seconds of each stage done in the background while the model ran.
     ``state_paths=False`` tells the terms no core (``bind(None)``), so every model scores renders
-    (the path before issue 15; benchmarks compare the two).
+    (the path before issue 15; benchmarks compare the two). ``progress``: None, or a callable
+    ``(done, total)`` told after each chunk of images scored within one call (a progress bar that
+    moves while a slow model works through a planning step; set by :class:`plan.freeplay.FreePlay`).
     """
 
     def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False, *,
@@ -132,6 +134,7 @@ class TotalReward:
         self.cache_enabled = bool(cache)
         self.cache: dict[bytes, np.ndarray] = {}
         self._order: list[bytes] = []  # the cache's keys in insertion order (cache_arrays slices it)
+        self.progress: Callable[[int, int], None] | None = None
         self.reset_counters()
 
     # episode ---------------------------------------------------------------------------------------
@@ -202,6 +205,8 @@ class TotalReward:
                 pending = self._pool.submit(self._render, states[bounds[k + 1][0]:bounds[k + 1][1]])
             for name in self.image_terms:
                 parts[name].append(self._evaluate(name, states[a:b], images))
+            if self.progress is not None:
+                self.progress(b, n)
         return {name: _concat(name, chunks) for name, chunks in parts.items()}
 
     def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:

@@ -30,7 +30,8 @@ from flatplay.errors import ConfigError
 AUTO = "auto"
 CPU_BATCH = 256  # what batch_size="auto" means on a CPU (the scorers' default)
 AUTO_MEMORY_FRACTION = 0.6  # share of the free device memory that "auto" lets activations use
-AUTO_LIMIT = 1024  # the largest batch "auto" picks (ViT-L/14 saturates an H100 well below it)
+AUTO_LIMIT = 512  # the largest batch "auto" picks (ViT-L/14 saturates an H100 well below it; smaller
+# batches let TotalReward draw the next chunk while the device runs this one)
 AUTO_PROBE = 16  # the probe batch
 
 

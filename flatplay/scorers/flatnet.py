@@ -158,7 +158,7 @@ class FlatnetScorer:
         self.net = net.to(self.device, self.dtype).eval().to(memory_format=torch.channels_last)
         self.inference_net = inference_order(self.net)  # the same modules, ReLU after each pool
         self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
-        self.chunk_size = self.batch_size * (4 if self.device.type == "cuda" else 1)
+        self.chunk_size = self.batch_size  # images per call: TotalReward draws chunk k+1 meanwhile
         self.runner = Runner(self.inference_net, self.device, self.dtype, self.batch_size, compile=compile)
 
     def _probe(self, n: int) -> None:

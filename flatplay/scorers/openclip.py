@@ -80,7 +80,7 @@ class OpenClipScorer:
         self._embed_dim: int | None = None
         self._affine = clip_affine(self.mean, self.std, self.device)  # on the device once: no copy per chunk
         self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
-        self.chunk_size = self.batch_size * (4 if self.device.type == "cuda" else 1)
+        self.chunk_size = self.batch_size  # images per call: TotalReward draws chunk k+1 meanwhile
         self.runner = Runner(self._encode, self.device, self.input_dtype, self.batch_size, compile=compile)
 
     def _encode(self, x: torch.Tensor) -> torch.Tensor:
