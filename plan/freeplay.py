@@ -129,8 +129,9 @@ class FreePlay:
         n = self.planner.n_inner_iterations
 
         def chunk_done(done: int, total: int) -> None:
-            for hook in self.on_iteration:
-                hook(calls[0] + done / total, n)
+            if done < total:  # the last chunk is the iteration's end, told below
+                for hook in self.on_iteration:
+                    hook(calls[0] + done / total, n)
 
         def cost(actions: np.ndarray) -> np.ndarray:
             t0 = time.perf_counter()
