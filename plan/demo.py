@@ -1,9 +1,11 @@
-"""``flatplay demo [--out DIR] [--seed N] [--steps N] [--section.key VALUE ...]``: the README's
-first command.
+"""``flatplay demo [--env shapegrid|tangram] [--out DIR] [--seed N] [--steps N] [--section.key VALUE ...]``:
+the README's first command.
 
-Free play on ShapeGridWorld with ``builtin:digits`` from ``configs/plan/demo.yaml``, sized to finish
-in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh, over
-an earlier run in ``--out``, under the run directory's lock). Any
+Free play on ShapeGridWorld with ``builtin:digits`` from ``configs/plan/demo.yaml`` (or, with
+``--env tangram``, on Tangram with ``builtin:tangram`` from ``configs/plan/demo_tangram.yaml``), sized
+to finish in under 3 minutes on two CPU cores, writing a full run directory (it always starts afresh,
+over an earlier run in ``--out``, under the run directory's lock), and printing the reward model's
+top class with the independent judge's verdict. Any
 further ``--section.key VALUE`` is a dotted override of the demo config, exactly as for
 ``flatplay plan`` (e.g. ``--reward.semantics.scorer model.safetensors``).
 """
@@ -21,15 +23,20 @@ from plan.cli import parse, play_all
 from plan.rundir import SUMMARY
 
 REPO = Path(__file__).resolve().parents[1]
-DEMO_CONFIG = REPO / "configs" / "plan" / "demo.yaml"
+DEMO_CONFIGS = {"shapegrid": REPO / "configs" / "plan" / "demo.yaml",
+                "tangram": REPO / "configs" / "plan" / "demo_tangram.yaml"}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="flatplay demo", allow_abbrev=False,
-        description="Free play on ShapeGridWorld with builtin:digits (< 3 min on 2 CPUs).",
-        epilog="Further --section.key VALUE arguments override configs/plan/demo.yaml as in flatplay plan.")
-    parser.add_argument("--out", default="runs/demo", help="run directory (default runs/demo)")
+        description="Free play with a shipped reward model (< 3 min on 2 CPUs): ShapeGridWorld with "
+                    "builtin:digits, or Tangram with builtin:tangram.",
+        epilog="Further --section.key VALUE arguments override the demo config (configs/plan/demo.yaml, "
+               "configs/plan/demo_tangram.yaml) as in flatplay plan.")
+    parser.add_argument("--env", choices=sorted(DEMO_CONFIGS), default="shapegrid",
+                        help="shapegrid (builtin:digits, default) or tangram (builtin:tangram)")
+    parser.add_argument("--out", default=None, help="run directory (default runs/demo, runs/demo_tangram)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=None, help="env steps (default: demo.yaml's run.max_steps)")
     parser.add_argument("--wandb", choices=("online", "offline", "disabled"), default=None,
@@ -44,12 +51,13 @@ def main(argv: list[str] | None = None) -> int:
         if token.startswith("--") and "." not in token.split("=", 1)[0]:
             raise ConfigError(f"flatplay demo has no option {token.split('=', 1)[0]} (further options must be "
                               f"dotted config overrides such as --run.max_steps 10)")
-    if not DEMO_CONFIG.exists():
-        raise FlatplayError(f"flatplay demo needs {DEMO_CONFIG} (run it from a clone of the repository)")
+    config = DEMO_CONFIGS[args.env]
+    if not config.exists():
+        raise FlatplayError(f"flatplay demo needs {config} (run it from a clone of the repository)")
     if args.seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {args.seed}")
-    out = check_output_folder(args.out)
-    extra = ["--config", str(DEMO_CONFIG), "--run.seed", str(args.seed)]
+    out = check_output_folder(args.out or ("runs/demo" if args.env == "shapegrid" else f"runs/demo_{args.env}"))
+    extra = ["--config", str(config), "--run.seed", str(args.seed)]
     if args.steps is not None:
         if args.steps < 1:
             raise ConfigError(f"--steps must be >= 1, got {args.steps}")
@@ -61,5 +69,16 @@ def main(argv: list[str] | None = None) -> int:
     play_all(cfg, out, None, title="demo", overwrite=True)  # the demo always starts afresh
     summary = json.loads((out / SUMMARY).read_text())
     print(f"flatplay demo: made {summary.get('top_class')!r} (p = {summary.get('top_prob', 0):.3f}) "
-          f"in {time.perf_counter() - t0:.0f} s; see {out / 'final.png'} and {out / 'animation.gif'}")
+          f"in {time.perf_counter() - t0:.0f} s; {verdict_line(summary.get('judge'))}; "
+          f"see {out / 'final.png'} and {out / 'animation.gif'}")
     return 0
+
+
+def verdict_line(verdict: dict | None) -> str:
+    """What the independent judge (flatplay.judges) says of the final state, in words."""
+    if not verdict:
+        return "no judge for this env"
+    seen = "recognizes" if verdict.get("recognized") else "does not recognize"
+    agreed = {True: "agreed", False: "not agreed"}.get(verdict.get("agreed"), "no top class")
+    return (f"the judge {seen} it as {verdict.get('category')!r} (score {verdict.get('score', 0):.2f}, "
+            f"threshold {verdict.get('threshold', 0):.2f}): {agreed}")

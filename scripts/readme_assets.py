@@ -95,7 +95,7 @@ def draw_seeds(path: Path, rows: list[dict], out: Path) -> None:
             side.set_linewidth(2.5)
         ax.set_title(caption(row), fontsize=9, loc="center")
     fig.suptitle("flatplay demo: reward model (builtin:digits) vs independent judge", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.93))  # room for the title above the captions
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)

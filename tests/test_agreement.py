@@ -5,6 +5,7 @@ tiny settings, and the judge's agreement in `flatplay compare`'s post hoc sectio
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from flatplay.errors import ConfigError
 from flatplay.judges import judge_for, summary_verdict
 from flatplay.judges.base import youden_threshold
 from flatplay.judges.run import judge_run
+from flatplay.rewards.semantics import SemanticsReward
 from helpers_clip import make_tiny_flatnet_export
 from helpers_stubs import ConfidentScorer
 from plan.compare import agreement as A
@@ -25,7 +27,6 @@ from plan.compare.models import RewardModel
 from plan.compare.run import run_compare
 from plan.compare.samples import SampleSettings
 from plan.compare.statistics import Bootstrap
-from flatplay.rewards.semantics import SemanticsReward
 
 TINY_PLANNER = {"horizon": 2, "n_trajectories": 8, "elites_size": 2, "n_inner_iterations": 1}
 BOOT = Bootstrap(n=200, seed=0)
@@ -129,8 +130,8 @@ def test_plan_arguments_keep_the_planner_equal():
     env = study.envs[0]
     env.overrides = {"run.max_steps": 5}
     env.models[1].overrides = {"reward.semantics.categories": ["1", "7"]}
-    a = R.plan_argv(env, env.models[0], "0-1", R.model_dir(R.Path("o"), env, env.models[0]))
-    b = R.plan_argv(env, env.models[1], "0-1", R.model_dir(R.Path("o"), env, env.models[1]))
+    a = R.plan_argv(env, env.models[0], "0-1", R.model_dir(Path("o"), env, env.models[0]))
+    b = R.plan_argv(env, env.models[1], "0-1", R.model_dir(Path("o"), env, env.models[1]))
     assert a[:4] == b[:4] == ["--config", "p.yaml", "--run.max_steps", "5"]
     assert a[a.index("--reward.semantics.scorer") + 1] == "a" and b[b.index("--reward.semantics.scorer") + 1] == "b"
     assert b[b.index("--reward.semantics.categories") + 1] == '["1", "7"]'

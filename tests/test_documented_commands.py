@@ -24,12 +24,13 @@ into it) and ``PYTHONPATH`` points at the copy, so the copy's code runs. Every c
 runs there with ``bash -c`` in document order (a later command may use what an earlier one wrote,
 e.g. a checkpoint) under ``FLATPLAY_SHORT=1``, the short mode of :mod:`flatplay.short` that caps
 steps, planner budgets, epochs, batches and sample counts in the config loaders of plan, demo,
-compare, sweep and train (and so in the study scripts that call them), with ``WANDB_MODE=offline``.
+compare, sweep and train (and so in the study scripts that call them), with ``WANDB_MODE=offline``
+and ``FLATPLAY_BENCH_TINY=1`` (the tests/bench scripts' tiny sizes).
 Each must exit 0.
 
 Adaptations, all listed here with their reason: :data:`SKIPPED` (not run: installs, the test suite
 itself, things this machine cannot have) and :data:`REPLACED` (run in the nearest runnable form:
-GPUs -> one CPU device, a Ray cluster -> local workers, wandb online -> offline, ``demo.sh`` ->
+GPUs -> one CPU device, a Ray cluster -> a local Ray, wandb online -> offline, ``demo.sh`` ->
 the ``flatplay demo`` it runs). Real CLIP weights (any ``openclip:MODEL:PRETRAINED`` spec, in a
 command or in the copy's configs/) become a tiny random open_clip model saved locally
 (``openclip:local-dir:DIR``, :func:`make_stand_in_clip`). Placeholders get fixtures: a missing input image
@@ -79,10 +80,8 @@ REPLACED: list[tuple[str, str, str]] = [
     (r"--trainer\.num_nodes[ =]\d+", "", "needs several nodes"),
     (r"--trainer\.accelerator[ =](gpu|cuda|tpu)\b", "--trainer.accelerator cpu", "needs a GPU"),
     (r"--device[ =]cuda(:\d+)?\b", "--device cpu", "needs a GPU"),
-    (r"--executor[ =]ray\b", "--executor local", "needs a Ray cluster: local worker processes"),
-    (r"\s--address[ =]\S+", "", "needs a Ray cluster"),
-    (r"\bEXECUTOR=ray\b", "EXECUTOR=local", "needs a Ray cluster: local worker processes"),
-    (r"\bADDRESS=\S+\s", "", "needs a Ray cluster"),
+    (r"\s--address[ =]\S+", "", "needs a Ray cluster: a local Ray instead"),
+    (r"\bADDRESS=\S+\s", "", "needs a Ray cluster: a local Ray instead"),
     (r"(--wandb|--run\.wandb\.mode)[ =]online\b", r"\1 offline", "wandb online needs the network: offline"),
 ]
 
@@ -292,7 +291,8 @@ def test_adaptations_skip_installs_and_replace_what_needs_gpus_clusters_or_the_n
     assert run("flatplay train --config c.yaml --trainer.devices 4 --trainer.strategy ddp") == \
         "flatplay train --config c.yaml --trainer.devices 1 --trainer.accelerator cpu --trainer.strategy ddp"
     assert run("flatplay sweep --config s.yaml --executor ray --address auto --out d") == \
-        "flatplay sweep --config s.yaml --executor local --out d"
+        "flatplay sweep --config s.yaml --executor ray --out d"
+    assert run("EXECUTOR=ray ADDRESS=auto bash scripts/section33_study.sh") == "EXECUTOR=ray bash scripts/section33_study.sh"
     assert run("flatplay demo --wandb online") == "flatplay demo --wandb offline"
     assert run("bash scripts/make_builtin.sh --check") is None
     assert run("bash scripts/make_builtin.sh --install") == "bash scripts/make_builtin.sh"
@@ -301,7 +301,8 @@ def test_adaptations_skip_installs_and_replace_what_needs_gpus_clusters_or_the_n
 
 def test_links_pictures_and_repository_paths_in_the_docs_exist():
     """Relative links/pictures and repository paths in inline code (``configs/...``, ``docs/...``,
-    ``scripts/...``) name files that exist (globs must match; placeholders in capitals are skipped)."""
+    ``scripts/...``) name files that exist (globs must match; placeholders such as ``...``, ``NAME`` or
+    ``<name>`` are skipped)."""
     missing = []
     tops = ("configs/", "docs/", "scripts/", "tests/", "flatplay/", "plan/", "train/", ".ci/")
     for path in documents():
@@ -314,7 +315,7 @@ def test_links_pictures_and_repository_paths_in_the_docs_exist():
         for line, span in inline_spans(text):
             for word in span.split():
                 word = word.strip("(),;:")
-                if not word.startswith(tops) or "..." in word or re.search(r"[A-Z]{3,}", word):
+                if not word.startswith(tops) or "..." in word or re.search(r"[A-Z]{3,}|<\w+>", word):
                     continue
                 if not (list(ROOT.glob(word)) if any(c in word for c in "*?[") else (ROOT / word).exists()):
                     missing.append(f"{rel}:{line}: `{span}` names {word}")
@@ -448,7 +449,7 @@ def add_fixtures(text: str, copy: Path) -> tuple[str, list[str]]:
 def run_environment(copy: Path) -> dict[str, str]:
     env = dict(os.environ)
     env.pop("PYTHONSTARTUP", None)
-    env.update({"FLATPLAY_SHORT": "1", "WANDB_MODE": "offline", "WANDB_SILENT": "true", "MPLBACKEND": "Agg",
+    env.update({"FLATPLAY_SHORT": "1", "FLATPLAY_BENCH_TINY": "1", "WANDB_MODE": "offline", "WANDB_SILENT": "true", "MPLBACKEND": "Agg",
                 "PYTHONPATH": str(copy), "PATH": f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}",
                 "OMP_NUM_THREADS": env.get("OMP_NUM_THREADS", "1"), "PYTHONHASHSEED": "0"})
     return env

@@ -35,7 +35,6 @@ import argparse
 import dataclasses
 import json
 import re
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -245,7 +244,7 @@ def draw_montage(doc: dict[str, Any], path: str | Path) -> Path:
     """One row per reward model, one column per seed: the final creations with :func:`caption`."""
     groups = doc["groups"]
     cols = max(g["n"] for g in groups)
-    fig = Figure(figsize=(1.55 * cols + 0.4, 2.05 * len(groups) + 0.3), layout="constrained")
+    fig = Figure(figsize=(max(1.55 * cols + 0.4, 5.0), 2.05 * len(groups) + 0.5), layout="constrained")
     axes = fig.subplots(len(groups), cols, squeeze=False)
     for r, group in enumerate(groups):
         for c in range(cols):
@@ -264,8 +263,9 @@ def draw_montage(doc: dict[str, Any], path: str | Path) -> Path:
                 spine.set_linewidth(2.0 if colour != CAPTION_COLOURS["other"] else 0.6)
             if c == 0:
                 ax.set_ylabel(group["label"], fontsize=8)
-    fig.suptitle(f"{doc['title']}: final creations after {doc['steps']} steps "
-                 f"(green: agreed, red: fooled, grey: neither)", fontsize=9)
+    fig.suptitle(f"{doc['title']}: final creations after {doc['steps']} steps\n"
+                 f"green: agreed, red: fooled (top prob >= {doc['fooled_prob']:g}, not recognized), grey: neither",
+                 fontsize=9)
     path = Path(path)
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=100, metadata={"Software": None})
