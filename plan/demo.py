@@ -56,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         raise FlatplayError(f"flatplay demo needs {config} (run it from a clone of the repository)")
     if args.seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {args.seed}")
-    out = check_output_folder(args.out or ("runs/demo" if args.env == "shapegrid" else f"runs/demo_{args.env}"))
+    if args.out is None:
+        args.out = "runs/demo" if args.env == "shapegrid" else f"runs/demo_{args.env}"
+    out = check_output_folder(args.out)
     extra = ["--config", str(config), "--run.seed", str(args.seed)]
     if args.steps is not None:
         if args.steps < 1:

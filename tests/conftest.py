@@ -6,6 +6,9 @@ examples each and no per-example deadline (the machine is shared); ``pytest
 --hypothesis-profile deep`` runs many more examples for a long search.
 """
 
+import logging
+import sys
+
 import pytest
 import torch
 from hypothesis import HealthCheck, settings
@@ -31,3 +34,15 @@ def tiny_clip_spec(tmp_path_factory) -> str:
 def tiny_flatnet_export(tmp_path_factory):
     """Path of a random compact flatnet export (digits 0-9, default ShapeGridWorld meta)."""
     return make_tiny_flatnet_export(tmp_path_factory.mktemp("tiny_flatnet") / "flatnet.safetensors")
+
+
+@pytest.fixture(autouse=True)
+def lightning_logs_to_current_stderr():
+    """Lightning puts a StreamHandler on its loggers bound to the sys.stderr of the moment it is
+    imported; when that was an earlier test's captured stream (closed since), every later log line is
+    a "Logging error" traceback. Point those handlers at this test's stderr."""
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        for handler in logging.getLogger(name).handlers:
+            if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
+                handler.stream = sys.stderr  # not setStream: it flushes the closed stream
+    yield
