@@ -15,7 +15,7 @@ import sys
 # Only commands that work are listed here.
 COMMANDS: dict[str, tuple[str, str]] = {
     "score": ("flatplay.commands.score", "score images with a reward model: distribution, entropy, top class"),
-    "register": ("flatplay.registration", "register an image on the ShapeGridWorld grid (A.1.1)"),
+    "register": ("flatplay.commands.register", "register an image on the ShapeGridWorld grid (A.1.1)"),
     "plan": ("plan.cli", "free play with iCEM and a semantic reward into a run directory"),
     "compare": ("plan.compare.cli", "compare reward models: noise, false/true-positive entropy, class preference"),
     "train": ("train.cli", "train a reward model with Lightning (configs/train/*.yaml; fit, validate)"),

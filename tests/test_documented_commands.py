@@ -514,7 +514,8 @@ def test_every_documented_command_works_on_a_fresh_copy(docs_selected, tmp_path)
 
 @pytest.mark.docs
 def test_inline_flatplay_commands_name_real_subcommands_and_options(docs_selected):
-    """Every inline ``flatplay SUB --opt ...`` names a subcommand of ``flatplay`` whose ``--help``
+    """Every inline ``flatplay SUB --opt ...`` (not a printed line ``flatplay SUB: ...`` nor a
+    placeholder ``flatplay CMD``) names a subcommand of ``flatplay`` whose ``--help``
     lists each option (or, for a dotted ``--a.b.c``, one of its parents ``--a.b`` / ``--a``); for
     ``train`` the full Lightning help (``train fit --help``)."""
     from flatplay.cli import COMMANDS
@@ -528,8 +529,8 @@ def test_inline_flatplay_commands_name_real_subcommands_and_options(docs_selecte
             if not words or words[0] not in ("flatplay", ".venv/bin/flatplay") or len(words) < 2:
                 continue
             sub = words[1]
-            if sub.startswith("-"):
-                continue  # flatplay --help
+            if sub.startswith("-") or sub.endswith(":") or re.fullmatch(r"[A-Z]+", sub):
+                continue  # flatplay --help; a printed line ("flatplay plan: ..."); a placeholder (flatplay CMD)
             if sub not in COMMANDS:
                 bad.append(f"{rel}:{line}: `{span}`: no subcommand {sub!r}")
                 continue

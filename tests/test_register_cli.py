@@ -10,7 +10,8 @@ from PIL import Image
 
 from flatplay.cli import main as cli
 from flatplay.envs.shapegrid import ShapeGridParams
-from flatplay.registration import build_parser, register
+from flatplay.commands.register import build_parser
+from flatplay.registration import register
 
 
 def black_on_white_eight(path):
