@@ -41,7 +41,19 @@ fi
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 PYTHONHASHSEED=0
 mkdir -p "$OUT"
 status=0
+# The two Tangram models are built in two stages (stage 2 starts from stage 1): scripts/make_tangram.sh.
+TANGRAM=0
+SINGLE=()
 for NAME in "${NAMES[@]}"; do
+  case "$NAME" in tangram|tangram-base) TANGRAM=1 ;; *) SINGLE+=("$NAME") ;; esac
+done
+if [ $TANGRAM -eq 1 ]; then
+  FLAGS=(--out "$OUT")
+  [ $INSTALL -eq 1 ] && FLAGS+=(--install)
+  [ $CHECK -eq 1 ] && FLAGS+=(--check)
+  PY=$PY bash scripts/make_tangram.sh "${FLAGS[@]}" || status=1
+fi
+for NAME in "${SINGLE[@]}"; do
   CONFIG=configs/train/${NAME}_builtin.yaml
   SHIPPED=flatplay/scorers/builtin/$NAME.safetensors
   NEW=$OUT/$NAME.safetensors

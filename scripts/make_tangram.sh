@@ -39,7 +39,10 @@ while [ $# -gt 0 ]; do
 done
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 PYTHONHASHSEED=0
 export TIMEFORMAT="  time: wall %R s, CPU %U s user + %S s system"
+ROOT=$(pwd)
+case "$PY" in /*) ;; *) PY=$ROOT/$PY ;; esac
 mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd)
 status=0
 
 held_out() {  # the numbers of `flatplay train validate` on stdin, one line
@@ -55,12 +58,14 @@ else:
     sys.stdout.write(text)'
 }
 
-build() {  # NAME CONFIG [extra train args...]
-  local NAME=$1 CONFIG=$2
+build() {  # NAME CONFIG [extra train args...]; runs in OUT, so paths given relative to OUT (stage 1's
+  # export for stage 2) are recorded in the metadata as the same string wherever OUT is
+  local NAME=$1 REL=$2 CONFIG=$ROOT/$2
   shift 2
-  local SHIPPED=flatplay/scorers/builtin/$NAME.safetensors NEW=$OUT/$NAME.safetensors CKPT
+  local SHIPPED=$ROOT/flatplay/scorers/builtin/$NAME.safetensors NEW=$OUT/$NAME.safetensors CKPT
   rm -rf "${OUT:?}/$NAME"
-  echo "== builtin:$NAME from $CONFIG $*"
+  echo "== builtin:$NAME from $REL $*"
+  cd "$OUT"
   time "$PY" -m flatplay.cli train --config "$CONFIG" "$@" --trainer.logger.init_args.save_dir "$OUT/$NAME" \
     --trainer.enable_progress_bar false --trainer.enable_model_summary false
   CKPT=$(ls "$OUT/$NAME"/*/version_*/checkpoints/last.ckpt | tail -n 1)
@@ -68,6 +73,7 @@ build() {  # NAME CONFIG [extra train args...]
   "$PY" -m flatplay.cli train validate --config "$CONFIG" "$@" --ckpt_path "$CKPT" --trainer.logger false \
     --trainer.default_root_dir "$OUT/$NAME" --trainer.enable_progress_bar false \
     --trainer.enable_model_summary false 2>&1 | held_out
+  cd "$ROOT"
   if [ ! -f "$SHIPPED" ]; then
     echo "builtin:$NAME: no shipped file $SHIPPED yet"
     same=1
@@ -110,7 +116,7 @@ PYEOF
 
 time {
   build tangram-base configs/train/tangram_base.yaml
-  build tangram configs/train/tangram_builtin.yaml --model.model "$OUT/tangram-base.safetensors"
+  build tangram configs/train/tangram_builtin.yaml --model.model tangram-base.safetensors  # stage 1's rebuild
   echo "== both stages (training, export, validation, comparison):"
 }
 if [ "$CHECK" -eq 1 ]; then exit "$status"; fi

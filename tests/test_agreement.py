@@ -221,3 +221,19 @@ def test_compare_posthoc_reports_the_judge(tmp_path):
 
 def test_seed_text():
     assert R.seed_text(list(range(10))) == "0-9" and R.seed_text([1, 4, 7]) == "1, 4, 7" and R.seed_text([0, 1]) == "0, 1"
+
+
+def test_a_changed_scorer_file_is_refused(tmp_path):
+    model_file = make_tiny_flatnet_export(tmp_path / "m.safetensors", seed=0)
+    model = R.ModelRun(id="m", scorer=str(model_file))
+    folder = tmp_path / "out"
+    folder.mkdir()
+    first = R.check_scorer_unchanged(folder, model)
+    assert first["sha256"] == R.scorer_digest(str(model_file)) and len(first["sha256"]) == 64
+    (folder / R.SCORER_FILE).write_text(json.dumps(first))
+    assert R.check_scorer_unchanged(folder, model) == first
+    make_tiny_flatnet_export(model_file, seed=1)  # retrained behind the same spec
+    with pytest.raises(Exception, match="another scorer file"):
+        R.check_scorer_unchanged(folder, model)
+    assert R.scorer_digest("openclip:ViT-B-32:laion2b") is None
+    assert R.scorer_digest("builtin:digits") is not None

@@ -25,10 +25,17 @@ from helpers_data import write_tiny_mnist
 ROOT = Path(__file__).resolve().parent.parent
 
 
+# builtins made in two stages by scripts/make_tangram.sh (make_builtin.sh calls it): name -> config
+TWO_STAGE = {"tangram-base": "tangram_base.yaml", "tangram": "tangram_builtin.yaml"}
+
+
 def test_every_builtin_model_has_a_committed_config():
     assert builtin_names(), "no builtin models shipped"
     for name in builtin_names():
-        assert (ROOT / "configs" / "train" / f"{name}_builtin.yaml").is_file(), name
+        config = TWO_STAGE.get(name, f"{name}_builtin.yaml")
+        assert (ROOT / "configs" / "train" / config).is_file(), name
+        if name in TWO_STAGE:
+            assert f"configs/train/{config}" in (ROOT / "scripts" / "make_tangram.sh").read_text(), name
 
 
 def _train(folder, out):

@@ -20,3 +20,14 @@ envs:
       - id: unregularized
         label: "unregularized"                  # lambda 0, no random or scrambled data
         scorer: runs/recognizability/digits_unregularized.safetensors   # configs/train/digits_unregularized.yaml
+  - name: tangram
+    title: Tangram (7 pieces, the default env)
+    plan: configs/plan/demo_tangram.yaml  # `flatplay demo --env tangram`: semantics only, 70 steps
+    overrides: {}
+    models:
+      - id: finetuned
+        label: "builtin:tangram (fine-tuned)"   # stage 2: entropy penalty (3.2) + uniform-labelled random arrangements
+        scorer: builtin:tangram
+      - id: base
+        label: "builtin:tangram-base"           # stage 1: plain contrastive, no penalty, no random data
+        scorer: builtin:tangram-base

@@ -20,12 +20,12 @@ reward:
       normalize: true
 planner:
   horizon: 8
-  n_trajectories: 48
+  n_trajectories: 64
   n_inner_iterations: 3
   init_std: 0.6
-  elites_size: 8
+  elites_size: 10
   cost_along_trajectory: sum
 run:
-  max_steps: 70
+  max_steps: 100
   seed: 0
   cache: true

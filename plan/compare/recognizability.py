@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import re
 from pathlib import Path
@@ -44,6 +45,7 @@ from matplotlib.figure import Figure
 
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError, check
+from flatplay.scorers import BUILTIN_DIR
 from plan import rundir
 from plan.cli import main as plan_main, parse_seeds
 from plan.compare.agreement import FOOLED_PROB, agreement_table, runs_markdown, table_markdown
@@ -170,6 +172,33 @@ def model_dir(out: Path, env: EnvStudy, model: ModelRun) -> Path:
     return out / env.name / model.id
 
 
+SCORER_FILE = "scorer.json"  # in a model's folder: the scorer spec and the digest of its file
+
+
+def scorer_digest(spec: str) -> str | None:
+    """sha256 of the file a scorer spec names (``builtin:NAME`` or a checkpoint path), None for a
+    spec that is not one file (e.g. ``openclip:...``)."""
+    path = BUILTIN_DIR / f"{spec[len('builtin:'):]}.safetensors" if spec.startswith("builtin:") else Path(spec)
+    if not path.is_file():
+        return None
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def check_scorer_unchanged(folder: Path, model: ModelRun) -> dict[str, Any]:
+    """``{"scorer", "sha256"}`` of ``model``; refuses a model folder whose runs were played with a
+    different file behind the same spec (a retrained builtin: runs are resumed by their config, which
+    names only the spec)."""
+    now = {"scorer": model.scorer, "sha256": scorer_digest(model.scorer)}
+    marker = folder / SCORER_FILE
+    if marker.is_file():
+        before = json.loads(marker.read_text(encoding="utf-8"))
+        check(before.get("sha256") == now["sha256"] and before.get("scorer") == now["scorer"],
+              f"{folder} was played with another scorer file behind {model.scorer!r} (sha256 "
+              f"{str(before.get('sha256'))[:12]}..., now {str(now['sha256'])[:12]}...): delete the folder to replay",
+              FlatplayError)
+    return now
+
+
 def play(study: Study, env: EnvStudy, out: Path) -> list[int]:
     """Free play of every model of ``env`` on the study's seeds; a model folder that exists is
     resumed (finished runs are left as they are, missing ones played). Returns the seeds played:
@@ -178,9 +207,11 @@ def play(study: Study, env: EnvStudy, out: Path) -> list[int]:
     played = None
     for model in env.models:
         folder = model_dir(out, env, model)
+        scorer = check_scorer_unchanged(folder, model)
         code = plan_main(plan_argv(env, model, study.seeds, folder, resume=folder.exists()))
         if code != 0:
             raise FlatplayError(f"free play of {env.name}/{model.id} exited with {code}")
+        atomic.write_json(folder / SCORER_FILE, scorer)
         seeds = [int(s) for s in json.loads((folder / "aggregate.json").read_text(encoding="utf-8"))["seeds"]]
         check(played is None or seeds == played, f"{env.name}: the models played different seeds ({played} "
               f"and {seeds})", FlatplayError)
@@ -210,7 +241,8 @@ def env_document(study: Study, env: EnvStudy, out: Path, seeds: list[int] | None
     first = groups[0][1][0]
     cfg = rundir.read_config(first)
     return {"env": env.name, "title": env.title or env.name, "plan": env.plan, "overrides": env.overrides,
-            "models": [dataclasses.asdict(m) for m in env.models], "seeds": seeds,
+            "models": [{**dataclasses.asdict(m), "sha256": scorer_digest(m.scorer)} for m in env.models],
+            "seeds": seeds,
             "steps": cfg.run.max_steps, "planner": dataclasses.asdict(cfg.planner),
             "play_seconds": seconds, **doc}
 
