@@ -27,7 +27,7 @@ import tempfile
 from contextlib import contextmanager
 from fnmatch import fnmatch
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, NoReturn
 
 import numpy as np
 
@@ -45,6 +45,15 @@ def no_space(path: str | os.PathLike, error: OSError) -> FlatplayError | None:
     if error.errno in NO_SPACE:
         return FlatplayError(f"{path}: no space left on device (free some space, then run the command again)")
     return None
+
+
+def raise_disk_full(path: str | os.PathLike, error: OSError) -> NoReturn:
+    """Re-raise a failed write of ``path``: as the one-line :func:`no_space` error when the disk is
+    full, else as it is."""
+    full = no_space(path, error)
+    if full is None:
+        raise error
+    raise full from None
 
 
 @contextmanager
@@ -72,10 +81,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             os.fsync(f.fileno())
         os.replace(tmp_path, path)
     except OSError as e:
-        full = no_space(path, e)
-        if full is None:
-            raise
-        raise full from None
+        raise_disk_full(path, e)
     finally:
         if tmp_path is not None and tmp_path.exists():
             tmp_path.unlink()
@@ -122,10 +128,7 @@ def append_line(path: str | os.PathLike, line: str) -> None:
             f.flush()
             os.fsync(f.fileno())
     except OSError as e:
-        full = no_space(path, e)
-        if full is None:
-            raise
-        raise full from None
+        raise_disk_full(path, e)
 
 
 def _json_default(obj: Any) -> Any:
@@ -179,10 +182,7 @@ def folder_lock(folder: str | os.PathLike, hint: str = "") -> Iterator[Path]:
         folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
     except OSError as e:
-        full = no_space(lock, e)
-        if full is None:
-            raise
-        raise full from None
+        raise_disk_full(lock, e)
     try:
         _take(fd, folder, hint)
         os.ftruncate(fd, 0)

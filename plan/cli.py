@@ -102,7 +102,7 @@ class _Exit(Exception):
 
 def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
     """Parse ``flatplay plan`` arguments into (PlanConfig, namespace); one-line errors."""
-    _check_config_file(_config_path(argv))
+    _check_config_file(config_path(argv))
     parser = make_parser()
     try:
         ns = parser.parse_args(argv)
@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None, *, on_start: Iterable[Callable[[Path], N
         cfg, ns = parse(argv)
     except _Exit as e:
         return e.code
-    config_name = Path(_config_path(argv) or "plan").stem
+    config_name = Path(config_path(argv) or "plan").stem
     out = atomic.check_output_folder(ns.out if ns.out is not None else Path("runs") / config_name)
     seeds = parse_seeds(ns.seeds)
     try:
@@ -172,7 +172,8 @@ def main(argv: list[str] | None = None, *, on_start: Iterable[Callable[[Path], N
         raise type(e)(f"{out} is resumable: {again}") from None
 
 
-def _config_path(argv: list[str]) -> str | None:
+def config_path(argv: list[str]) -> str | None:
+    """The value of ``--config`` in ``argv`` (``--config F`` or ``--config=F``), or None."""
     for i, a in enumerate(argv):
         if a == "--config" and i + 1 < len(argv):
             return argv[i + 1]

@@ -26,6 +26,7 @@ import yaml
 
 from flatplay import atomic, short
 from flatplay.errors import ConfigError, FlatplayError
+from plan.cli import config_path
 from plan.sweep import results as R
 from plan.sweep.config import Axis, Bootstrap, RankKey, Resources, Search, SweepConfig, to_dict, validate
 from plan.sweep.executors import Task, make_executor, threads_for
@@ -135,15 +136,6 @@ class _Exit(Exception):
         self.code = code
 
 
-def _config_path(argv: list[str]) -> str | None:
-    for i, a in enumerate(argv):
-        if a == "--config" and i + 1 < len(argv):
-            return argv[i + 1]
-        if a.startswith("--config="):
-            return a.split("=", 1)[1]
-    return None
-
-
 def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
     """The first dotted key in which the resolved config ``a`` and a saved one ``b`` differ. A key
     that ``b`` lacks is no difference: a parameter added to flatplay after the run was made (its
@@ -163,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg, ns = parse(argv)
     except _Exit as e:
         return e.code
-    out = Path(ns.out) if ns.out else Path("runs") / "sweep" / Path(_config_path(argv) or "sweep").stem
+    out = Path(ns.out) if ns.out else Path("runs") / "sweep" / Path(config_path(argv) or "sweep").stem
     return run_sweep(cfg, out, executor=ns.executor, address=ns.address, workers=ns.workers,
                      max_retries=ns.max_retries, resume=ns.resume, progress=ns.progress, plots=ns.plots)
 
