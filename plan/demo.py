@@ -12,13 +12,12 @@ further ``--section.key VALUE`` is a dotted override of the demo config, exactly
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
 
 from flatplay.atomic import check_output_folder
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
 from plan.cli import parse, play_all
 from plan.rundir import SUMMARY
 
@@ -28,7 +27,7 @@ DEMO_CONFIGS = {"shapegrid": REPO / "configs" / "plan" / "demo.yaml",
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="flatplay demo", allow_abbrev=False,
         description="Free play with a shipped reward model (< 3 min on 2 CPUs): ShapeGridWorld with "
                     "builtin:digits, or Tangram with builtin:tangram.",
