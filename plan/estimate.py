@@ -10,7 +10,8 @@ on the run's own pieces, without touching them:
   its first iteration draws the very sequences the run will), and ``unique_states`` counts them;
 - the seconds per distinct state: ``TotalReward.score`` (render + every term, no cache) timed on a
   batch of those states, doubled until one batch takes :data:`MIN_TIMED_S` (so that a fast model
-  on a GPU is timed at a batch size it runs at).
+  on a GPU is timed at a batch size it runs at), then timed again warm (a new batch size's first
+  call pays set-up costs the run pays once).
 
 Their product times the steps to play is the estimate. A run whose estimate exceeds
 :data:`WARN_S` gets one line before its first step (:func:`warning`): the estimate, and the way
@@ -86,16 +87,22 @@ def sample_states(planner: Any, core: Any, state: np.ndarray, n: int) -> np.ndar
 def seconds_per_state(reward: Any, states: np.ndarray) -> float:
     """Wall seconds of ``reward.score`` (render + every term, no cache) per state: one warm-up call on
     one state, then batches doubling from :data:`FIRST_BATCH` until one takes :data:`MIN_TIMED_S`
-    (or all of ``states`` / :data:`MAX_BATCH` are used)."""
+    (or all of ``states`` / :data:`MAX_BATCH` are used), and that batch once more: the first call at
+    a new batch size pays once-per-shape costs (oneDNN primitives on a CPU, cuDNN plans on a GPU)
+    that the run pays once, so the faster of the two calls is the one that counts."""
     reward.score(states[:1])
     n = min(FIRST_BATCH, len(states))
     while True:
-        t0 = time.perf_counter()
-        reward.score(states[:n])
-        seconds = time.perf_counter() - t0
+        seconds = _timed_score(reward, states[:n])
         if seconds >= MIN_TIMED_S or n >= min(len(states), MAX_BATCH):
-            return seconds / n
+            return min(seconds, _timed_score(reward, states[:n])) / n
         n = min(2 * n, len(states), MAX_BATCH)
+
+
+def _timed_score(reward: Any, states: np.ndarray) -> float:
+    t0 = time.perf_counter()
+    reward.score(states)
+    return time.perf_counter() - t0
 
 
 def estimate(setup: Any, steps: int, state: np.ndarray | None = None) -> Estimate:

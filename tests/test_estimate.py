@@ -58,10 +58,26 @@ def test_seconds_per_state_doubles_the_batch_until_it_is_timed_long_enough(monke
 
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     assert est.seconds_per_state(Reward(), np.zeros((500, 3))) == pytest.approx(0.01)
-    assert sizes == [1, 8, 16, 32]  # warm-up, then 0.08 s, 0.16 s, 0.32 s >= MIN_TIMED_S
+    assert sizes == [1, 8, 16, 32, 32]  # warm-up, then 0.08 s, 0.16 s, 0.32 s >= MIN_TIMED_S, and 32 warm
     sizes.clear()
     assert est.seconds_per_state(Reward(), np.zeros((12, 3))) == pytest.approx(0.01)
-    assert sizes == [1, 8, 12]  # never more states than there are
+    assert sizes == [1, 8, 12, 12]  # never more states than there are
+
+
+def test_seconds_per_state_counts_the_warm_call_not_a_new_batch_size_s_set_up(monkeypatch):
+    """The first call at each batch size costs 1 s more (a new shape's set-up, paid once in a run):
+    8 states at 0.01 s are timed 1.08 s (>= MIN_TIMED_S), then again warm: 0.08 s / 8 = 0.01 s."""
+    clock = [0.0]
+    sizes = []
+
+    class Reward:
+        def score(self, states):
+            clock[0] += 0.01 * len(states) + (0.0 if len(states) in sizes else 1.0)
+            sizes.append(len(states))
+
+    monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
+    assert est.seconds_per_state(Reward(), np.zeros((500, 3))) == pytest.approx(0.01)
+    assert sizes == [1, 8, 8]
 
 
 def test_warning_says_how_long_and_the_way_out(tmp_path, tiny_clip_spec, monkeypatch, capsys):
