@@ -93,3 +93,25 @@ def test_train_and_export_commands(tiny_mnist, tmp_path, capsys):
     assert main(["train", "--model", "train.FlatnetModule", "--data", "train.DigitsGridDataModule",
                  "--data.random_size=-1"]) == 2
     assert capsys.readouterr().err.strip().endswith("random_size must be >= 0, got -1")
+
+
+def test_validation_metrics_are_the_mean_over_every_ddp_rank(tiny_mnist):
+    """Under DDP (2 CPU processes, gloo) each rank validates half of the held-out sets; the logged
+    epoch metrics are reduced over the ranks (sync_dist), so they equal one process's numbers over
+    the whole sets (120 labelled digits -> 24 held out, 100 random renders: even shards, no padding)."""
+    torch.manual_seed(0)
+    model = FlatnetModule(kappa=0.5)
+
+    def validate(**trainer_kwargs):
+        L.seed_everything(0)
+        dm = DigitsGridDataModule(source=f"mnist:{tiny_mnist}", val_random=100, batch_size=4)
+        trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                            enable_model_summary=False, accelerator="cpu", **trainer_kwargs)
+        trainer.validate(model, dm, verbose=False)
+        return {k: float(v) for k, v in trainer.callback_metrics.items()}
+
+    one = validate(devices=1)
+    two = validate(devices=2, strategy="ddp_spawn")
+    assert set(one) == {"val/tp_acc", "val/tp_entropy", "val/tp_top_prob", "val/fp_entropy", "val/fp_top_prob"}
+    for key, value in one.items():
+        assert two[key] == pytest.approx(value, abs=1e-5), key

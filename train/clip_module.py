@@ -180,8 +180,9 @@ class ClipFinetuneModule(L.LightningModule):
         # the loader index alone does not say): labelled images are true positives, random renders
         # false positives
         idx = VAL_SETS.index("tp" if bool(labelled.all()) else "fp")
+        # sync_dist: under DDP every rank logs (and checkpoints on) the mean over all ranks' batches
         self.log_dict(validation_metrics(self(images), target, idx), prog_bar=True, add_dataloader_idx=False,
-                      batch_size=len(images))
+                      batch_size=len(images), sync_dist=True)
 
     def configure_optimizers(self):
         params = [p for p in self.parameters() if p.requires_grad]

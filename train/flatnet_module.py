@@ -82,7 +82,8 @@ class FlatnetModule(L.LightningModule):
     def validation_step(self, batch, batch_idx, dataloader_idx: int = 0):
         x, target, _ = batch
         metrics = validation_metrics(self(x), target, dataloader_idx)
-        self.log_dict(metrics, prog_bar=True, add_dataloader_idx=False, batch_size=len(x))
+        # sync_dist: under DDP every rank logs (and checkpoints on) the mean over all ranks' batches
+        self.log_dict(metrics, prog_bar=True, add_dataloader_idx=False, batch_size=len(x), sync_dist=True)
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

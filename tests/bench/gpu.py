@@ -196,7 +196,8 @@ def model_rates(model: str, device: str, precisions, batch: int, flops: float, p
 def free_play(device: str, model: str, steps: int, serial_steps: int, planner: dict[str, Any] | None,
               batch_size: Any) -> dict[str, Any]:
     """Tangram free play with ``model`` random weights: the new path for ``steps`` timed steps,
-    then ``serial_steps`` without overlap from the same start."""
+    then ``serial_steps`` without overlap from the same start, then ``serial_steps`` of the new path
+    again (``overlap_speedup`` compares the last two, both timed after the process warmed up)."""
     import yaml
 
     from plan.config import from_dict
@@ -214,7 +215,7 @@ def free_play(device: str, model: str, steps: int, serial_steps: int, planner: d
     models: dict = {}
     out: dict[str, Any] = {"model": model, "device": device, "planner": data["planner"]}
     start = None
-    for name, n in (("new", steps), ("serial", serial_steps)):
+    for name, n in (("new", steps), ("serial", serial_steps), ("new_again", serial_steps)):
         if n <= 0:
             continue
         setup = build(cfg, models)
@@ -231,7 +232,7 @@ def free_play(device: str, model: str, steps: int, serial_steps: int, planner: d
         out[name] = r
         play.reward.close()
     if "serial" in out:
-        out["overlap_speedup"] = out["serial"]["seconds_per_step"] / out["new"]["seconds_per_step"]
+        out["overlap_speedup"] = out["serial"]["seconds_per_step"] / out["new_again"]["seconds_per_step"]
     return out
 
 
@@ -249,11 +250,11 @@ def print_play(play: dict[str, Any]) -> None:
     bp = bench_plan_module()
     print(f"\nTangram free play, {play['model']} random weights on {play['device']} (batch {play['batch_size']}, "
           f"planner {play['planner']}):")
-    for name in ("new", "serial"):
+    for name in ("new", "serial", "new_again"):
         if name in play:
             bp.print_split(name, play[name])
     if "overlap_speedup" in play:
-        print(f"overlap buys {play['overlap_speedup']:.2f}x per step on this device")
+        print(f"overlap buys {play['overlap_speedup']:.2f}x per step on this device (serial vs new_again, both warm)")
 
 
 def main(argv: list[str] | None = None) -> int:

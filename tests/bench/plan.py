@@ -23,6 +23,11 @@ the timed new-path steps again without dedupe (``dedupe_speedup``).
         --scorer openclip:flatplay-bench-tiny:random           # Tangram renders + a 2-layer CLIP on a CPU
     .venv/bin/python tests/bench/plan.py --tiny                # seconds; what tests/test_benches.py runs
 
+The paths are timed in interleaved rounds (``--repeats``, default 2) and the fastest round of each
+is reported: the first path timed in a process would otherwise also pay its warm-up (oneDNN
+primitives for each new batch shape, allocator growth), which made ``new`` look up to 1.4x slower
+than ``serial`` on Tangram in one round.
+
 ``--tiny`` (or ``FLATPLAY_BENCH_TINY=1``): a 2-step run with a tiny planner, for the test suite.
 """
 
@@ -220,6 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
                         help="override a planner setting, e.g. --planner n_trajectories=32 (repeatable)")
     parser.add_argument("--paths", default="new,serial,old", help="which paths to time (new, serial, old)")
+    parser.add_argument("--repeats", type=int, default=2,
+                        help="interleaved repeats of every path; the fastest of each is reported (default 2: "
+                             "the first round also warms the process up for every path)")
     parser.add_argument("--episode", action="store_true",
                         help="time the config's whole episode (run.max_steps steps, warm-up included)")
     parser.add_argument("--tiny", action="store_true", help="a seconds-long run (also FLATPLAY_BENCH_TINY=1)")
@@ -260,16 +268,24 @@ def main(argv: list[str] | None = None) -> int:
     names = [p for p in args.paths.split(",") if p]
     if not names or names[0] != "new" or not set(names) <= {"new", "serial", "old"}:
         parser.error("--paths: a comma-separated list starting with new, from new, serial, old")
-    for name in names:
-        setup = build(cfg, models)
-        if name != "new":
-            setup = old_path(setup, state_paths=name == "serial")
-        play = FreePlay(setup)
-        if start is None:
-            start = play.core.reset(np.random.default_rng(cfg.run.seed), 1)[0]
-        play.start(start)
-        results[name] = time_steps(play, steps, keep_states=name == "new")
-        play.reward.close()
+    if args.repeats < 1:
+        parser.error("--repeats: at least 1")
+    repeats = 1 if tiny else args.repeats
+    finals = []
+    for _ in range(repeats):  # interleaved, so that no path alone pays the process's warm-up
+        for name in names:
+            setup = build(cfg, models)
+            if name != "new":
+                setup = old_path(setup, state_paths=name == "serial")
+            play = FreePlay(setup)
+            if start is None:
+                start = play.core.reset(np.random.default_rng(cfg.run.seed), 1)[0]
+            play.start(start)
+            r = time_steps(play, steps, keep_states=name == "new")
+            play.reward.close()
+            finals.append(r["final_state"])
+            if name not in results or r["seconds_per_step"] < results[name]["seconds_per_step"]:
+                results[name] = r  # the fastest repeat of each path
 
     new = results["new"]
     t1 = time.perf_counter()
@@ -280,12 +296,12 @@ def main(argv: list[str] | None = None) -> int:
     every_state = (time.perf_counter() - t1) / steps
     deduped = new["split_seconds_per_step"]["render"] + sum(new["split_seconds_per_step"][n] for n in
                                                            baseline_play.names)
-    same = all(r["final_state"] == new["final_state"] for r in results.values())
+    same = all(f == new["final_state"] for f in finals)
     result = {
         "env": cfg.env.name, "scorer": cfg.reward.semantics.scorer if cfg.reward.semantics.enabled else None,
         "device": cfg.reward.semantics.device, "terms": baseline_play.names, "horizon": cfg.planner.horizon,
         "n_trajectories": cfg.planner.n_trajectories, "n_inner_iterations": cfg.planner.n_inner_iterations,
-        "cache": cfg.run.cache, "threads": args.threads, "steps_timed": steps, "tiny": tiny,
+        "cache": cfg.run.cache, "threads": args.threads, "steps_timed": steps, "repeats": repeats, "tiny": tiny,
         "load_average": os.getloadavg()[0], "cpu_count": os.cpu_count(),
         "paths": {k: {kk: vv for kk, vv in v.items() if kk not in ("states_seen", "final_state")}
                   for k, v in results.items()},
@@ -298,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
             result[f"speedup_vs_{name}_cpu"] = results[name]["cpu_seconds_per_step"] / new["cpu_seconds_per_step"]
     print(f"{result['env']}  ({', '.join(result['terms'])}; P={cfg.planner.n_trajectories}, H={cfg.planner.horizon}, "
           f"iters={cfg.planner.n_inner_iterations}, cache={cfg.run.cache}, threads={args.threads}, "
+          f"best of {repeats} interleaved repeats, "
           f"load {result['load_average']:.1f} on {result['cpu_count']} CPUs)")
     for name, r in results.items():
         print_split(name, r)
