@@ -193,7 +193,7 @@ def test_overlapped_chunks_give_the_same_outputs_in_order():
     core = make_core("shapegrid", width=6, height=6, n_pixels=3, size=2)
     states = core.reset(np.random.default_rng(6), 50)
     term, plain = _Sums(), _Sums()
-    overlapped = TotalReward(core, {"s": Weighted(term), "r": Weighted(Regularity(core), 2.0)}, chunk=8)
+    overlapped = TotalReward(core, {"s": Weighted(term), "r": Weighted(Regularity(core), 2.0)}, chunk=8, overlap=True)
     serial = TotalReward(core, {"s": Weighted(plain), "r": Weighted(Regularity(core), 2.0)}, overlap=False)
     a, b = overlapped._outputs(states)[1], serial._outputs(states)[1]
     assert term.chunks == [8] * 6 + [2] and plain.chunks == [50]
@@ -203,13 +203,41 @@ def test_overlapped_chunks_give_the_same_outputs_in_order():
     overlapped.close()
 
 
+def test_renders_are_drawn_ahead_by_default_only_for_a_model_on_an_accelerator():
+    """overlap="auto": a CPU-hosted image term (or one that names no device) gets its renders in
+    line (in the same chunks, so progress still moves within a call); a term whose scorer says
+    cuda:1 gets them drawn ahead by a worker thread; the light term (RaIR) runs beside the model
+    in both; overlap=False runs nothing in the background and renders everything at once."""
+    class Scorer:
+        def __init__(self, device):
+            self.device = device
+
+    core = make_core("shapegrid", width=6, height=6, n_pixels=3, size=2)
+    states = core.reset(np.random.default_rng(6), 50)
+    seen = {}
+    for label, device in (("none", None), ("cpu", torch.device("cpu")), ("cuda", "cuda:1")):
+        term = _Sums()
+        if device is not None:
+            term.scorer = Scorer(device)
+        reward = TotalReward(core, {"s": Weighted(term), "r": Weighted(Regularity(core), 2.0)}, chunk=8)
+        reward.score(states)
+        seen[label] = (reward.overlap, reward.render_ahead, term.chunks, reward.hidden["render"] > 0)
+        reward.close()
+    assert seen["none"] == seen["cpu"] == (True, False, [8] * 6 + [2], False)
+    assert seen["cuda"][:3] == (True, True, [8] * 6 + [2])
+    off = TotalReward(core, {"s": Weighted(_Sums()), "r": Weighted(Regularity(core))}, overlap=False)
+    assert (off.overlap, off.render_ahead, off._pool) == (False, False, None)
+    with pytest.raises(ConfigError, match="overlap must be"):
+        TotalReward(core, {"s": Weighted(_Sums())}, overlap="yes")
+
+
 def test_chunking_refuses_outputs_that_are_not_per_state():
     class Odd(_Sums):
         def evaluate(self, states, images):
             return {"reward": np.zeros(len(images)), "count": len(images)}
 
     core = make_core("shapegrid", width=6, height=6, n_pixels=3, size=2)
-    reward = TotalReward(core, {"odd": Weighted(Odd())}, chunk=4)
+    reward = TotalReward(core, {"odd": Weighted(Odd())}, chunk=4, overlap=True)
     with pytest.raises(FlatplayError, match="overlap=False"):
         reward.score(core.reset(np.random.default_rng(0), 40))
     reward.close()

@@ -14,10 +14,14 @@ and for the per-step record of the real state:
   ``bind(core)`` is told the core first, so it can score states directly where its model reads
   them without a render (a flatnet on the ShapeGridWorld grid, :meth:`SemanticsReward.bind`);
 * with ``overlap`` the work around the model hides behind it (:meth:`TotalReward._outputs`): the
-  renders are drawn in chunks by a worker thread while the terms score the chunk before (the
-  chunks are multiples of the scorer's batch, so every model call sees the batches it would see
-  without overlap), and the light terms (no reward model: RaIR, closeness) are computed by a
-  worker thread while the model terms run; the numbers are the same either way;
+  light terms (no reward model: RaIR, closeness) are computed by a worker thread while the model
+  terms run, and, when an image term's model runs on an accelerator (``overlap="auto"``, the
+  default) or always (``overlap=True``), the renders are drawn in chunks by a worker thread while
+  the terms score the chunk before (the chunks are multiples of the scorer's batch, so every model
+  call sees the batches it would see without overlap); the numbers are the same either way. On a
+  CPU the model already uses every core and a Python render loop beside it only contends for them
+  and for the GIL: drawing the Tangram renders ahead measured 0.95-0.98x there (tests/bench/plan.py),
+  so "auto" draws them in line;
 * :meth:`TotalReward.evaluate` gives the same sum with every term's diagnostics, through the same
   scoring code (:meth:`TotalReward.score`).
 
@@ -89,9 +93,11 @@ class TotalReward:
     * :meth:`total` ``(states, t) -> [N]``: (2.29) at env step ``t`` (what the planner's cost negates).
     * :meth:`evaluate` ``(states, t)``: the same sum with the parts, weights and diagnostics.
 
-    ``overlap`` (default True): draw the renders of chunk k+1 in a worker thread while the
-    image terms score chunk k, and compute the light terms (those without a ``scorer``) in a
-    worker thread while the model terms run; ``chunk``: states per render chunk (default: the
+    ``overlap`` (``"auto"``, True or False): compute the light terms (those without a ``scorer``)
+    in a worker thread while the model terms run, and draw the renders of chunk k+1 in a worker
+    thread while the image terms score chunk k: with ``"auto"`` (the default) only when an image
+    term's scorer runs on an accelerator (its ``device`` is not a CPU), with True always, with False
+    nothing runs in the background (:attr:`render_ahead` says which); ``chunk``: states per render chunk (default: the
     largest ``chunk_size`` the image terms ask for, e.g. the scorer's batch,
     :attr:`SemanticsReward.chunk_size`, else 256). ``timings`` counts the seconds the calling
     thread spent on (or waited for) each stage, so they add up to at most the elapsed time;
@@ -103,7 +109,7 @@ class TotalReward:
     """
 
     def __init__(self, core: Any, terms: Mapping[str, Weighted], cache: bool = False, *,
-                 overlap: bool = True, chunk: int | None = None, state_paths: bool = True):
+                 overlap: bool | str = "auto", chunk: int | None = None, state_paths: bool = True):
         check(isinstance(terms, Mapping) and len(terms) > 0,
               "reward: terms must be a non-empty mapping {name: Weighted(term, weight, schedule)}")
         for name, entry in terms.items():
@@ -112,6 +118,7 @@ class TotalReward:
             check(callable(entry.term), f"reward: term {name!r} is not callable")
             if entry.schedule is None:
                 _check_weight(name, entry.weight)
+        check(overlap in (True, False, "auto"), f"reward: overlap must be true, false or 'auto', got {overlap!r}")
         check(chunk is None or (isinstance(chunk, int) and chunk >= 1),
               f"reward: chunk must be a positive number of states, got {chunk!r}")
         self.core = core
@@ -129,7 +136,9 @@ class TotalReward:
         self.light_terms = [name for name in self.names if name not in self.model_terms]
         asked = [getattr(self.terms[name], "chunk_size", None) for name in self.image_terms]
         self.chunk = chunk or max([int(c) for c in asked if c], default=256)
-        self.overlap = bool(overlap) and bool(self.model_terms)
+        self.overlap = overlap is not False and bool(self.model_terms)
+        self.render_ahead = self.overlap and (overlap is True or any(
+            _on_accelerator(self.terms[name]) for name in self.image_terms))
         self._pool = ThreadPoolExecutor(2, thread_name_prefix="flatplay-reward") if self.overlap else None
         self.cache_enabled = bool(cache)
         self.cache: dict[bytes, np.ndarray] = {}
@@ -187,26 +196,38 @@ class TotalReward:
         return value
 
     def _image_outputs(self, states: np.ndarray) -> dict[str, dict[str, Any]]:
-        """Render and score ``states`` for the terms that need images. With ``overlap`` and more
-        than one chunk, chunk k+1 is drawn by a worker thread while the terms score chunk k; the
-        outputs are concatenated chunk by chunk (every value of an ``evaluate`` output must then be
-        per state: an array or a list of length ``len(chunk)``)."""
+        """Render and score ``states`` for the terms that need images, in chunks of :attr:`chunk`
+        (bounded memory, and ``progress`` is told after each chunk); with :attr:`render_ahead`
+        chunk k+1 is drawn by a worker thread while the terms score chunk k. The outputs are
+        concatenated chunk by chunk (every value of an ``evaluate`` output must then be per state:
+        an array or a list of length ``len(chunk)``)."""
         n = len(states)
         if not self.overlap or n <= self.chunk:
             images, seconds = self._render(states)
             self.timings["render"] += seconds
             return {name: self._evaluate(name, states, images) for name in self.image_terms}
         bounds = [(a, min(a + self.chunk, n)) for a in range(0, n, self.chunk)]
-        pending = self._pool.submit(self._render, states[bounds[0][0]:bounds[0][1]])
+
+        def draw(k: int) -> Any:
+            a, b = bounds[k]
+            if self.render_ahead:
+                return self._pool.submit(self._render, states[a:b])
+            images, seconds = self._render(states[a:b])
+            self.timings["render"] += seconds
+            return images
+
+        pending = draw(0)
         parts: dict[str, list[dict[str, Any]]] = {name: [] for name in self.image_terms}
         for k, (a, b) in enumerate(bounds):
-            images = self._collect("render", pending)
-            if k + 1 < len(bounds):
-                pending = self._pool.submit(self._render, states[bounds[k + 1][0]:bounds[k + 1][1]])
+            images = self._collect("render", pending) if self.render_ahead else pending
+            if k + 1 < len(bounds) and self.render_ahead:
+                pending = draw(k + 1)
             for name in self.image_terms:
                 parts[name].append(self._evaluate(name, states[a:b], images))
             if self.progress is not None:
                 self.progress(b, n)
+            if k + 1 < len(bounds) and not self.render_ahead:
+                pending = draw(k + 1)
         return {name: _concat(name, chunks) for name, chunks in parts.items()}
 
     def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:
@@ -297,7 +318,7 @@ class TotalReward:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
-            self.overlap = False
+            self.overlap = self.render_ahead = False
 
     def load_cache(self, keys: np.ndarray, values: np.ndarray) -> None:
         """Restore cache entries saved by :meth:`cache_arrays`."""
@@ -305,6 +326,16 @@ class TotalReward:
         # numpy "S" strings drop trailing NUL bytes; pad back to the key width
         self.cache = {bytes(k).ljust(width, b"\0"): np.asarray(v, dtype=np.float64) for k, v in zip(keys, values)}
         self._order = list(self.cache)
+
+
+def _on_accelerator(term: Any) -> bool:
+    """Whether ``term``'s scorer runs on something other than a CPU (its ``device``: a
+    ``torch.device`` or a string such as ``"cuda:1"``); False when it says nothing."""
+    device = getattr(getattr(term, "scorer", None), "device", None)
+    if device is None:
+        return False
+    kind = getattr(device, "type", None) or str(device).split(":")[0]
+    return kind != "cpu"
 
 
 def _concat(name: str, chunks: list[dict[str, Any]]) -> dict[str, Any]:
