@@ -72,8 +72,35 @@ def test_gpu_bench_runs_its_parts_on_the_cpu(tmp_path):
     assert set(out["render_images_per_s_one_thread"]) == {"tangram", "shapegrid"}
     assert {(r["model"], r["precision"]) for r in out["models"]} == {("flatplay-bench-tiny", "fp32"),
                                                                      ("flatplay-bench-tiny", "bf16")}
+    assert not any("error" in r for r in out["models"])
     play = out["free_play"]
-    assert set(play) >= {"new", "serial", "overlap_speedup"} and play["new"]["evaluations_per_step"] > 0
+    assert set(play) >= {"new", "serial", "new_again", "overlap_speedup"} and play["new"]["evaluations_per_step"] > 0
+
+
+def test_gpu_bench_keeps_going_when_one_precision_fails(monkeypatch, capsys):
+    """On a GPU a precision can fail (out of memory, an op without a bf16 kernel): it becomes a row
+    with its error and the other precisions are still measured."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_gpu", Path(__file__).parent / "bench" / "gpu.py")
+    gpu = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gpu)
+
+    def rate(model, dev, precision, images, flops, peaks, min_seconds):
+        if precision == "bf16":
+            raise RuntimeError("CUDA out of memory. Tried to allocate 2.00 GiB\nmore lines")
+        return {"model": model, "precision": precision, "batch": len(images), "images_per_s_model": 10.0,
+                "images_per_s_scorer": 5.0, "tflops_model": 1.0, "peak_fraction_model": None,
+                "peak_fraction_scorer": None}
+
+    monkeypatch.setattr(gpu, "_model_rate", rate)
+    rows = gpu.model_rates("ViT-B-32", "cpu", ("fp32", "bf16"), 2, 1e9, {}, 0.0)
+    assert [r["precision"] for r in rows] == ["fp32", "bf16"] and "error" not in rows[0]
+    assert rows[1]["error"].startswith("RuntimeError: CUDA out of memory")
+    gpu.print_rates(rows, {})
+    out = capsys.readouterr().out
+    assert "ViT-B-32 bf16: failed: RuntimeError: CUDA out of memory. Tried to allocate 2.00 GiB\n" in out
+    assert out.count("failed") == 2  # the line when it happened and the table's row, one line each
 
 
 def test_flatnet_regularization_bench(tmp_path):

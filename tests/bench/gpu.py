@@ -154,43 +154,52 @@ def timed_rate(fn, items: int, device: torch.device, min_seconds: float, min_ite
 
 def model_rates(model: str, device: str, precisions, batch: int, flops: float, peaks: dict[str, float],
                 min_seconds: float) -> list[dict[str, Any]]:
-    """Images/s of ``model`` per precision: the network alone and the whole scorer path."""
-    from flatplay.scorers import load_scorer
-
+    """Images/s of ``model`` per precision: the network alone and the whole scorer path (a precision
+    that fails, e.g. out of memory, is a row with its ``error``; the others still run)."""
     rows = []
     dev = torch.device(device)
     images = np.random.default_rng(0).integers(0, 256, (batch, 224, 224, 3), dtype=np.uint8)
     for precision in precisions:
         if dev.type == "cpu" and precision == "fp16":
             continue  # no fast fp16 kernels on CPUs
-        t0 = time.perf_counter()
-        scorer = load_scorer(f"openclip:{model}:random", device=device, precision=precision, batch_size=batch,
-                             categories=["a", "b"])
-        load_s = time.perf_counter() - t0
-        x = torch.randn(batch, 3, 224, 224, device=dev).to(scorer.input_dtype).contiguous(
-            memory_format=torch.channels_last)
-        runner = scorer.runner
-
-        @torch.inference_mode()
-        def network():
-            from flatplay.scorers.device import low_precision
-
-            with low_precision(dev, scorer.input_dtype):
-                scorer.model.encode_image(x, normalize=True)
-
-        alone = timed_rate(network, batch, dev, min_seconds)
-        full = timed_rate(lambda: scorer.embed_images(images, dedupe=False), batch, dev, min_seconds)
-        peak = peaks.get(precision)
-        rows.append({"model": model, "precision": precision, "batch": batch, "load_seconds": load_s,
-                     "images_per_s_model": alone, "images_per_s_scorer": full,
-                     "tflops_model": alone * flops / 1e12, "peak_tflops": peak,
-                     "peak_fraction_model": alone * flops / 1e12 / peak if peak else None,
-                     "peak_fraction_scorer": full * flops / 1e12 / peak if peak else None,
-                     "compiled": runner.compiled})
-        del scorer, x
+        try:
+            rows.append(_model_rate(model, dev, precision, images, flops, peaks, min_seconds))
+        except (RuntimeError, ValueError, torch.cuda.OutOfMemoryError) as e:  # one failed precision is a row
+            rows.append({"model": model, "precision": precision, "batch": batch, "error": f"{type(e).__name__}: {e}"})
+            print(f"{model} {precision}: failed: {rows[-1]['error'].splitlines()[0]}", flush=True)
         if dev.type == "cuda":
             torch.cuda.empty_cache()
     return rows
+
+
+def _model_rate(model: str, dev: torch.device, precision: str, images: np.ndarray, flops: float,
+                peaks: dict[str, float], min_seconds: float) -> dict[str, Any]:
+    """One row of :func:`model_rates`: ``model`` in ``precision`` on ``dev``."""
+    from flatplay.scorers import load_scorer
+    from flatplay.scorers.device import low_precision
+
+    batch = len(images)
+    t0 = time.perf_counter()
+    scorer = load_scorer(f"openclip:{model}:random", device=str(dev), precision=precision, batch_size=batch,
+                         categories=["a", "b"])
+    load_s = time.perf_counter() - t0
+    x = torch.randn(batch, 3, 224, 224, device=dev).to(scorer.input_dtype).contiguous(
+        memory_format=torch.channels_last)
+
+    @torch.inference_mode()
+    def network():
+        with low_precision(dev, scorer.input_dtype):
+            scorer.model.encode_image(x, normalize=True)
+
+    alone = timed_rate(network, batch, dev, min_seconds)
+    full = timed_rate(lambda: scorer.embed_images(images, dedupe=False), batch, dev, min_seconds)
+    peak = peaks.get(precision)
+    return {"model": model, "precision": precision, "batch": batch, "load_seconds": load_s,
+            "images_per_s_model": alone, "images_per_s_scorer": full,
+            "tflops_model": alone * flops / 1e12, "peak_tflops": peak,
+            "peak_fraction_model": alone * flops / 1e12 / peak if peak else None,
+            "peak_fraction_scorer": full * flops / 1e12 / peak if peak else None,
+            "compiled": scorer.runner.compiled}
 
 
 def free_play(device: str, model: str, steps: int, serial_steps: int, planner: dict[str, Any] | None,
@@ -241,6 +250,9 @@ def print_rates(rows: list[dict[str, Any]], flops: dict[str, float]) -> None:
           f"{'TFLOP/s':>8s} {'of peak':>8s} {'scorer/peak':>11s}")
     for r in rows:
         frac = lambda v: f"{100 * v:7.1f}%" if v is not None else "     n/a"  # noqa: E731
+        if "error" in r:
+            print(f"{r['model']:20s} {r['precision']:5s} {r['batch']:5d} failed: {r['error'].splitlines()[0]}")
+            continue
         print(f"{r['model']:20s} {r['precision']:5s} {r['batch']:5d} {r['images_per_s_model']:12.1f} "
               f"{r['images_per_s_scorer']:13.1f} {r['tflops_model']:8.1f} {frac(r['peak_fraction_model'])} "
               f"{frac(r['peak_fraction_scorer']):>11s}")
@@ -248,6 +260,9 @@ def print_rates(rows: list[dict[str, Any]], flops: dict[str, float]) -> None:
 
 def print_play(play: dict[str, Any]) -> None:
     bp = bench_plan_module()
+    if "error" in play:
+        print(f"\nTangram free play, {play['model']} on {play['device']}: failed: {play['error'].splitlines()[0]}")
+        return
     print(f"\nTangram free play, {play['model']} random weights on {play['device']} (batch {play['batch_size']}, "
           f"planner {play['planner']}):")
     for name in ("new", "serial", "new_again"):
@@ -281,6 +296,14 @@ def main(argv: list[str] | None = None) -> int:
 
     report: dict[str, Any] = {"torch": torch.__version__, "tiny": tiny, "host_cpus": os.cpu_count(),
                               "load_average": os.getloadavg()[0]}
+
+    def save() -> None:  # after every part, so a run cut short keeps what it measured
+        report["seconds"] = time.perf_counter() - t_start
+        if args.json:
+            from flatplay import atomic
+
+            atomic.write_json(args.json, report)
+
     flops = {m: image_flops(m) for m in MODELS}
     report["flops_per_image"] = flops
     print("FLOPs per 224 px image (torch.utils.flop_counter, multiply-add = 2): " +
@@ -288,13 +311,15 @@ def main(argv: list[str] | None = None) -> int:
     rates = render_rates(64 if tiny else 1024, 1 if tiny else 3)
     report["render_images_per_s_one_thread"] = rates
     print("host render, one thread: " + ", ".join(f"{env} {r:.0f} images/s" for env, r in rates.items()))
+    save()
 
     cuda = torch.cuda.is_available() and torch.device(args.device).type == "cuda"
     if not cuda and not tiny:
         rows = model_rates("ViT-B-32", "cpu", ("fp32",), 4, flops["ViT-B-32"], {}, 0.5)
         report["cpu_models"] = rows
-        print(f"CPU ({torch.get_num_threads()} threads), ViT-B/32 fp32 through the scorer: "
-              f"{rows[0]['images_per_s_scorer']:.1f} images/s")
+        if "error" not in rows[0]:
+            print(f"CPU ({torch.get_num_threads()} threads), ViT-B/32 fp32 through the scorer: "
+                  f"{rows[0]['images_per_s_scorer']:.1f} images/s")
         print("CUDA is not available: the GPU part (model throughput per precision, Tangram free play) is skipped.")
     else:
         device = args.device if cuda else "cpu"
@@ -310,21 +335,21 @@ def main(argv: list[str] | None = None) -> int:
             for model in models:
                 rows += model_rates(model, device, ("fp32", "bf16") if tiny else PRECISIONS,
                                     4 if tiny else args.batch, flops[model], peaks, 0.0 if tiny else args.seconds)
-            report["models"] = rows
+                report["models"] = rows
+                save()
             print_rates(rows, flops)
             tiny_planner = {"horizon": 2, "n_trajectories": 8, "n_inner_iterations": 1, "elites_size": 2}
-            play = free_play(device, models[-1], 1 if tiny else args.steps, 1 if tiny else args.serial_steps,
-                             tiny_planner if tiny else None, 4 if tiny else "auto")
+            try:
+                play = free_play(device, models[-1], 1 if tiny else args.steps, 1 if tiny else args.serial_steps,
+                                 tiny_planner if tiny else None, 4 if tiny else "auto")
+            except (RuntimeError, ValueError, torch.cuda.OutOfMemoryError) as e:
+                play = {"model": models[-1], "device": device, "error": f"{type(e).__name__}: {e}"}
         report["free_play"] = play
         print_play(play)
         if cuda:
             report["max_memory_allocated_gib"] = torch.cuda.max_memory_allocated(torch.device(device)) / 2**30
-    report["seconds"] = time.perf_counter() - t_start
+    save()
     print(f"total {report['seconds']:.0f} s")
-    if args.json:
-        from flatplay import atomic
-
-        atomic.write_json(args.json, report)
     return 0
 
 
