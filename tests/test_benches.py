@@ -112,3 +112,22 @@ def test_flatnet_regularization_bench(tmp_path):
 def test_sweep_bench(tmp_path):
     out = run_bench("sweep.py", tmp_path, "--tiny", "--no-ray", "--runs", "2", "--steps", "2")
     assert out  # the script asserts that every run of the sweep wrote its row
+
+
+def test_the_prepared_gpu_check_runs_every_step(tmp_path):
+    """scripts/gpu_check.sh (the one command for a lent CUDA machine) in its tiny mode, with the CPU
+    standing in for cuda: every step runs and exits 0, and its outputs are where it says."""
+    env = {**os.environ, "OUT": str(tmp_path / "out"), "GPU_CHECK_DEVICE": "cpu", "OMP_NUM_THREADS": "1",
+           "PY": sys.executable}
+    proc = subprocess.run(["bash", "scripts/gpu_check.sh", "--tiny"], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+    log = (tmp_path / "out" / "log.txt").read_text()
+    steps = [line for line in log.splitlines() if line.startswith("== ") and ": exit " in line]
+    assert [s.split(": exit ")[0] for s in steps] == ["== device", "== tests/bench/gpu.py",
+                                                      "== flatplay score --device cpu", "== flatplay plan on cpu"]
+    assert all(": exit 0," in s for s in steps)
+    assert json.loads((tmp_path / "out" / "gpu.json").read_text())["tiny"] is True
+    assert (tmp_path / "out" / "plan_cpu" / "summary.json").is_file()
+    bad = subprocess.run(["bash", "scripts/gpu_check.sh", "--bogus"], cwd=REPO, capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "unknown argument --bogus" in bad.stderr
