@@ -22,7 +22,7 @@ envs:
         scorer: runs/recognizability/digits_unregularized.safetensors   # configs/train/digits_unregularized.yaml
   - name: tangram
     title: Tangram (7 pieces, the default env)
-    plan: configs/plan/demo_tangram.yaml  # `flatplay demo --env tangram`: semantics only, 70 steps
+    plan: configs/plan/demo_tangram.yaml  # `flatplay demo --env tangram`: semantics only, 100 steps
     overrides: {}
     models:
       - id: finetuned

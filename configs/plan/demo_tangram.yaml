@@ -7,7 +7,7 @@
 # probabilities are the ones the held-out numbers describe. The text/image baselines of (2.22) are
 # off here; the model was trained so that "A white canvas" (the default l_b) means an empty canvas,
 # e.g. --reward.semantics.params '{alpha_l: 0.3, tau: 0.01, normalize: true}'.
-# Planner sized for <= 3 minutes on two CPU cores (see the timing notes in /work/coord/readme_H9.md).
+# Planner sized for a quick demo: 100 steps play in about 16 s on this 2-core machine (idle; README "Speed").
 env:
   name: tangram
   params: {}
