@@ -237,3 +237,34 @@ def test_a_changed_scorer_file_is_refused(tmp_path):
         R.check_scorer_unchanged(folder, model)
     assert R.scorer_digest("openclip:ViT-B-32:laion2b") is None
     assert R.scorer_digest("builtin:digits") is not None
+
+
+def test_judge_writes_the_reward_model_s_false_positives(tmp_path, capsys):
+    """`flatplay judge RUN --false-positives FILE.npz --min-prob P`: every judged state (every state by
+    default) where the reward model's top prob is >= P and the judge does not recognize its class,
+    once each, with where it came from; the file is what ClipRendersDataModule(negatives=...) reads."""
+    from plan.cli import main as plan_main
+    from flatplay.judges.run import false_positives
+
+    assert plan_main(["--config", str(tiny_plan(tmp_path / "p.yaml", max_steps=4)), "--out", str(tmp_path / "run")]) == 0
+    fp = tmp_path / "neg" / "fp.npz"
+    assert flatplay_main(["judge", str(tmp_path / "run"), "--false-positives", str(fp), "--min-prob", "0"]) == 0
+    out = capsys.readouterr().out
+    full = judge_run(tmp_path / "run", every=1)
+    trajectory = np.asarray(np.load(tmp_path / "run" / "trajectory.npz")["states"])
+    wanted = [e for e in full["trajectory"] if e["agreed"] is False]
+    with np.load(fp, allow_pickle=False) as data:
+        assert str(data["env"]) == "shapegrid" and data["states"].shape[1] == trajectory.shape[1]
+        distinct = {trajectory[e["step"]].tobytes() for e in wanted}
+        assert len(data["states"]) == len(distinct) == len(data["step"]) and set(data["run"]) <= {0}
+        for state, step, prob in zip(data["states"], data["step"], data["top_prob"]):
+            assert np.array_equal(state, trajectory[step]) and prob >= 0.0
+    assert f"wrote {fp}: {len(distinct)} false positives (top prob >= 0, not recognized) of 5 judged states" in out
+    # a higher bar keeps only the surer states
+    strict = false_positives([full], 0.9)
+    assert all(p >= 0.9 for p in strict["top_prob"]) and len(strict["states"]) <= len(distinct)
+    for bad, message in ((["--false-positives", str(tmp_path / "x.txt")], "expected a .npz file name"),
+                         (["--false-positives", str(fp), "--min-prob", "1.5"], "--min-prob must lie in [0, 1]")):
+        assert flatplay_main(["judge", str(tmp_path / "run"), *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err

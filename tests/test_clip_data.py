@@ -42,3 +42,43 @@ def test_image_folder_names_are_the_categories(tmp_path):
 def test_figures_need_tangram():
     with pytest.raises(ConfigError, match="labelled='figures' is drawn in Tangram"):
         ClipRendersDataModule(labelled="figures", env="shapegrid")
+
+
+def test_negatives_are_rendered_once_each_with_a_uniform_target(tmp_path):
+    """negatives=[FILE.npz] (e.g. `flatplay judge --false-positives`): every state of the file is one
+    more training image, its render at the model's size, with no label (-1: the uniform target)."""
+    from flatplay.envs import make_core
+
+    core = make_core("tangram")
+    states = core.reset(np.random.default_rng(3), 5)
+    np.savez(tmp_path / "neg.npz", states=states, env=np.array("tangram"))
+    args = dict(labelled="figures", env="tangram", random_size=0, val_random=2, image_size=64, figure_augmentations=1,
+                batch_size=4096)
+    plain = ClipRendersDataModule(**args)
+    mined = ClipRendersDataModule(**args, negatives=[str(tmp_path / "neg.npz")])
+    x0, t0, l0 = _batch(plain)
+    x1, t1, l1 = _batch(mined)
+    assert len(x1) == len(x0) + 5 and int((~l1).sum()) == int((~l0).sum()) + 5 and (t1[~l1] == -1).all()
+    want = {im.tobytes() for im in mined._resize(core.render(states))}
+    got = {bytes(x.numpy().tobytes()) for x in x1[~l1]}
+    assert want <= got  # the five renders are among the unlabelled images
+    assert mined.hparams.negatives == [str(tmp_path / "neg.npz")]  # recorded in the checkpoint's train config
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "does not exist"),
+    (b"not a zip", "not a readable .npz"),
+    ({"other": np.zeros((2, 30))}, "has no 'states' array"),
+    ({"states": np.zeros((2, 29))}, "not \\[N > 0, 30\\]"),
+    ({"states": np.zeros((2, 30)), "env": np.array("shapegrid")}, "holds shapegrid states, not tangram"),
+    ({"states": np.full((2, 30), np.nan)}, "non-finite"),
+    ({"states": np.array(["a", "b"])}, "holds <U1, not numbers"),
+])
+def test_bad_negatives_files_are_one_line(tmp_path, content, message):
+    path = tmp_path / "neg.npz"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        np.savez(path, **content)
+    with pytest.raises(ConfigError, match=message):
+        ClipRendersDataModule(labelled="figures", env="tangram", negatives=[str(path)])

@@ -147,6 +147,32 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, ds.cells[idx], ds.values[idx])])
         return _batch(x, ds.labels[idx])
 
+    def _read_negatives(self, path: str) -> np.ndarray:
+        """``states [N, D]`` of one ``negatives`` file, checked against the env (one-line errors)."""
+        file = Path(path)
+        check(file.is_file(), f"negatives: {path} does not exist")
+        try:
+            with np.load(file, allow_pickle=False) as data:
+                arrays = {k: np.asarray(data[k]) for k in data.files if k in ("states", "env")}
+                keys = list(data.files)
+        except (OSError, ValueError, EOFError) as e:
+            raise ConfigError(f"negatives: {path} is not a readable .npz file ({type(e).__name__})") from None
+        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {keys})")
+        check(np.issubdtype(arrays["states"].dtype, np.number),
+              f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
+        states = arrays["states"].astype(np.float64)
+        env = str(arrays["env"]) if "env" in arrays else None
+        check(env in (None, "", self.core.name), f"negatives: {path} holds {env} states, not {self.core.name}")
+        check(states.ndim == 2 and states.shape[1] == self.core.state_dim and len(states) > 0,
+              f"negatives: {path} holds states of shape {list(states.shape)}, not [N > 0, {self.core.state_dim}]")
+        check(bool(np.isfinite(states).all()), f"negatives: {path} holds non-finite values")
+        return states
+
+    def _negatives(self) -> list[torch.Tensor]:
+        states = np.concatenate(self._negative_states)
+        images = [self._resize(im) for im in render_in_chunks(self.core, states)]
+        return _batch(torch.from_numpy(np.concatenate(images)), None)
+
     def _random(self, n: int, seed: int) -> list[torch.Tensor]:
         states = self.core.reset(np.random.default_rng(seed), n)
         return _batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None)
@@ -233,6 +259,10 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             the model pairs it with its ``baseline_prompt`` (the text baseline ``l_b`` of (2.22),
             e.g. "A white canvas"). They are training data only (not in the held-out sets).
         creations_size: how many true creations ``labelled="creations"`` draws.
+        negatives: ``.npz`` files of env states (``states [N, D]``, e.g. the reward model's false
+            positives in free play: ``flatplay judge RUN_DIR... --false-positives FILE.npz``), each
+            state rendered once and given a uniform target like the random renders: hard negatives
+            that the planner found, not the reset distribution.
 
     With ``partial_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
     labelled images, uniform for random renders, the mix for partial figures), otherwise class
@@ -246,7 +276,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                  batch_size: int = 32, num_workers: int = 0, seed: int = 0, creations_size: int = 200,
                  mirror: bool = False, max_scale: float = 0.0, piece_jitter: float = 0.0,
                  piece_jitter_rotation: float = 0.0, partial_size: int = 0, partial_max_pieces: int = 3,
-                 partial_power: float = 2.0, partial_near: float = 0.1, heap_size: int = 0, background_size: int = 0, background_pieces: int = 2):
+                 partial_power: float = 2.0, partial_near: float = 0.1, heap_size: int = 0, background_size: int = 0,
+                 background_pieces: int = 2, negatives: list[str] | None = None):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
@@ -270,6 +301,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
               f"labelled must be 'digits', 'mnist:PATH', 'glyphs', 'figures', 'creations', 'folder:PATH' or "
               f"'none', got {labelled!r}")
         self.core = make_core(env, **(env_params or {}))
+        self._negative_states = [self._read_negatives(path) for path in (negatives or [])]
         check(not grid or env == "shapegrid", f"labelled={labelled!r} is drawn on ShapeGridWorld: set env='shapegrid'")
         check(labelled != "figures" or env == "tangram", "labelled='figures' is drawn in Tangram: set env='tangram'")
         self.save_hyperparameters()
@@ -487,6 +519,32 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         images = np.concatenate([self._resize(im) for im in render_in_chunks(self.core, np.asarray(states)[keep])])
         return images, np.array([index[names[k]] for k in keep], dtype=np.int64)
 
+    def _read_negatives(self, path: str) -> np.ndarray:
+        """``states [N, D]`` of one ``negatives`` file, checked against the env (one-line errors)."""
+        file = Path(path)
+        check(file.is_file(), f"negatives: {path} does not exist")
+        try:
+            with np.load(file, allow_pickle=False) as data:
+                arrays = {k: np.asarray(data[k]) for k in data.files if k in ("states", "env")}
+                keys = list(data.files)
+        except (OSError, ValueError, EOFError) as e:
+            raise ConfigError(f"negatives: {path} is not a readable .npz file ({type(e).__name__})") from None
+        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {keys})")
+        check(np.issubdtype(arrays["states"].dtype, np.number),
+              f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
+        states = arrays["states"].astype(np.float64)
+        env = str(arrays["env"]) if "env" in arrays else None
+        check(env in (None, "", self.core.name), f"negatives: {path} holds {env} states, not {self.core.name}")
+        check(states.ndim == 2 and states.shape[1] == self.core.state_dim and len(states) > 0,
+              f"negatives: {path} holds states of shape {list(states.shape)}, not [N > 0, {self.core.state_dim}]")
+        check(bool(np.isfinite(states).all()), f"negatives: {path} holds non-finite values")
+        return states
+
+    def _negatives(self) -> list[torch.Tensor]:
+        states = np.concatenate(self._negative_states)
+        images = [self._resize(im) for im in render_in_chunks(self.core, states)]
+        return _batch(torch.from_numpy(np.concatenate(images)), None)
+
     def _random(self, n: int, seed: int) -> list[torch.Tensor]:
         states = self.core.reset(np.random.default_rng(seed), n)
         images = [self._resize(im) for im in render_in_chunks(self.core, states)] if n else [self._resize(
@@ -513,6 +571,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             parts_train.append(self._background(h.background_size, h.seed + 4))
         if h.heap_size:
             parts_train.append(self._heaps(h.heap_size, h.seed + 5))
+        if self._negative_states:
+            parts_train.append(self._negatives())
         check(parts_train, "ClipRendersDataModule: no training data (labelled='none' and random_size=0)")
         if h.partial_size:
             width = self.num_classes + int(self.background)
