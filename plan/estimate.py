@@ -122,6 +122,8 @@ def estimate(setup: Any, steps: int, state: np.ndarray | None = None) -> Estimat
 
 
 def _duration(seconds: float) -> str:
+    if seconds < 10:
+        return f"{seconds:.2g} s"  # a step of a fast run: "0.31 s", not "0 s"
     if seconds < 90:
         return f"{seconds:.0f} s"
     if seconds < 5400:

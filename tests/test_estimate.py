@@ -80,6 +80,11 @@ def test_seconds_per_state_counts_the_warm_call_not_a_new_batch_size_s_set_up(mo
     assert sizes == [1, 8, 8]
 
 
+def test_durations_read_well_from_tenths_of_a_second_to_hours():
+    assert [est._duration(x) for x in (0.314, 3.14, 31.4, 314.0, 31400.0)] == \
+        ["0.31 s", "3.1 s", "31 s", "5 min", "8.7 h"]
+
+
 def test_warning_says_how_long_and_the_way_out(tmp_path, tiny_clip_spec, monkeypatch, capsys):
     path, _ = config(tmp_path, tiny_clip_spec, max_steps=100)
     monkeypatch.setattr(est, "seconds_per_state", lambda reward, states: 0.5)
