@@ -52,9 +52,10 @@ def test_scorers_bench(tmp_path):
     assert [p["what"] for p in out["preprocess"]] == ["preprocess 224px -> 224", "preprocess 256px -> 224"]
 
 
-def test_plan_bench_times_three_paths_that_play_the_same_steps(tmp_path):
-    out = run_bench("plan.py", tmp_path)
-    assert out["tiny"] and out["same_steps"] and set(out["paths"]) == {"new", "serial", "old"}
+def test_plan_bench_times_four_paths_that_play_the_same_steps(tmp_path):
+    out = run_bench("plan.py", tmp_path, "--paths", "new,serial,old,ahead")
+    assert out["tiny"] and out["same_steps"] and set(out["paths"]) == {"new", "serial", "old", "ahead"}
+    assert {"speedup_vs_serial_wall", "speedup_vs_old_wall", "speedup_vs_ahead_wall"} <= set(out)
     for path in out["paths"].values():
         assert 0.0 <= path["non_scorer_share"] <= 1.0 and 0.0 <= path["non_scorer_cpu_share"] <= 1.0
         assert 0.0 < path["unique_share"] <= 1.0

@@ -20,8 +20,9 @@ and for the per-step record of the real state:
   the terms score the chunk before (the chunks are multiples of the scorer's batch, so every model
   call sees the batches it would see without overlap); the numbers are the same either way. On a
   CPU the model already uses every core and a Python render loop beside it only contends for them
-  and for the GIL: drawing the Tangram renders ahead measured 0.95-0.98x there (tests/bench/plan.py),
-  so "auto" draws them in line;
+  and for the GIL: drawing the Tangram renders ahead measured 0.94-0.98x there
+  (``tests/bench/plan.py --paths new,serial,ahead``), so "auto" draws them in line (in the same
+  chunks: progress within a call, bounded memory);
 * :meth:`TotalReward.evaluate` gives the same sum with every term's diagnostics, through the same
   scoring code (:meth:`TotalReward.score`).
 

@@ -9,7 +9,9 @@ state (so they play the same steps):
 * ``new``: what ``flatplay plan`` does (state paths: a flatnet on the ShapeGridWorld grid reads
   states without renders; light terms and renders overlap the model, ``TotalReward(overlap=True)``);
 * ``serial``: the new path without overlap (``overlap=False``): what overlap buys is serial / new;
-* ``old``: every model scores renders, nothing overlaps (``state_paths=False, overlap=False``).
+* ``old``: every model scores renders, nothing overlaps (``state_paths=False, overlap=False``);
+* ``ahead`` (only when asked for): the new path with the renders always drawn ahead by a worker
+  thread (``overlap=True``; ``"auto"`` does so only for a model on an accelerator).
 
 The criterion of issue 15 is ``non_scorer_share``: the share of a step that is not the semantics
 term (the scorer, including its input preparation). A third number scores every imagined state of
@@ -224,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--planner", action="append", default=[], metavar="KEY=VALUE",
                         help="override a planner setting, e.g. --planner n_trajectories=32 (repeatable)")
-    parser.add_argument("--paths", default="new,serial,old", help="which paths to time (new, serial, old)")
+    parser.add_argument("--paths", default="new,serial,old", help="which paths to time (new, serial, old, ahead)")
     parser.add_argument("--repeats", type=int, default=2,
                         help="interleaved repeats of every path; the fastest of each is reported (default 2: "
                              "the first round also warms the process up for every path)")
@@ -266,8 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     start = None
     results = {}
     names = [p for p in args.paths.split(",") if p]
-    if not names or names[0] != "new" or not set(names) <= {"new", "serial", "old"}:
-        parser.error("--paths: a comma-separated list starting with new, from new, serial, old")
+    if not names or names[0] != "new" or not set(names) <= {"new", "serial", "old", "ahead"}:
+        parser.error("--paths: a comma-separated list starting with new, from new, serial, old, ahead")
     if args.repeats < 1:
         parser.error("--repeats: at least 1")
     repeats = 1 if tiny else args.repeats
@@ -275,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(repeats):  # interleaved, so that no path alone pays the process's warm-up
         for name in names:
             setup = build(cfg, models)
-            if name != "new":
+            if name == "ahead":
+                setup.reward = TotalReward(setup.core, setup.reward.weighted, cache=setup.cfg.run.cache, overlap=True)
+            elif name != "new":
                 setup = old_path(setup, state_paths=name == "serial")
             play = FreePlay(setup)
             if start is None:
@@ -308,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         "same_steps": same, "every_state_scoring_seconds_per_step": every_state,
         "deduped_scoring_seconds_per_step": deduped, "dedupe_speedup": every_state / max(deduped, 1e-12),
     }
-    for name in ("old", "serial"):
+    for name in ("old", "serial", "ahead"):
         if name in results:
             result[f"speedup_vs_{name}_wall"] = results[name]["seconds_per_step"] / new["seconds_per_step"]
             result[f"speedup_vs_{name}_cpu"] = results[name]["cpu_seconds_per_step"] / new["cpu_seconds_per_step"]
@@ -318,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
           f"load {result['load_average']:.1f} on {result['cpu_count']} CPUs)")
     for name, r in results.items():
         print_split(name, r)
-    for name in ("old", "serial"):
+    for name in ("old", "serial", "ahead"):
         if name in results:
             print(f"new vs {name} path: {result[f'speedup_vs_{name}_wall']:.2f}x wall, "
                   f"{result[f'speedup_vs_{name}_cpu']:.2f}x CPU per step")
