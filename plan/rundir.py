@@ -22,8 +22,6 @@ import json
 import math
 import re
 import shutil
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ContextManager
@@ -34,6 +32,7 @@ import yaml
 from flatplay import atomic
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
+from flatplay.npz import load_npz, refuse
 from plan.config import LOGGING_KEYS, TERMS, PlanConfig, from_dict, to_dict
 from plan.plots import plot_rewards, write_animation, write_png
 
@@ -110,40 +109,9 @@ class Saved:
     extra_steps: bool = False
 
 
-def refuse(file: Path, problem: str) -> FlatplayError:
-    """The one-line error for a damaged run file: the file, then the problem."""
-    return FlatplayError(f"{file}: {problem}")
-
-
 def _need(condition: bool, file: Path, problem: str) -> None:
     if not condition:
         raise refuse(file, problem)
-
-
-def load_npz(file: Path, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Every entry of an .npz archive, without pickle; refuses (naming ``file``) an archive that is
-    missing, truncated, not an archive, lacks one of ``keys`` or holds object arrays."""
-    _need(file.is_file(), file, "is missing" if not file.exists() else "is not a file")
-    try:
-        data = np.load(file, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
-        raise refuse(file, "is not a readable .npz archive (truncated, damaged or not written by flatplay)") from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise refuse(file, "holds a single array, not an .npz archive")
-    with data:
-        missing = [k for k in keys if k not in data.files]
-        _need(not missing, file, f"lacks the entry {missing[0]!r}" if missing else "")
-        out = {}
-        for key in data.files:
-            try:
-                out[key] = data[key]
-            except ValueError as e:
-                problem = ("holds an object array (flatplay never writes one; it is not unpickled)"
-                           if "allow_pickle" in str(e) else "is damaged")
-                raise refuse(file, f"entry {key!r} {problem}") from None
-            except (OSError, EOFError, zipfile.BadZipFile, zlib.error):
-                raise refuse(file, f"entry {key!r} is damaged (truncated or altered)") from None
-    return out
 
 
 def _array(file: Path, data: dict[str, np.ndarray], key: str, kinds: str, shape: tuple[int | None, ...],

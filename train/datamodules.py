@@ -37,6 +37,7 @@ from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.figures import (augment_figure, displace_pieces, figure_bounds, figure_names, figure_state,
                               jitter_pieces, mirror_figure, move_group, piece_area_fractions, place_figure)
 from flatplay.images import read_image
+from flatplay.npz import load_npz
 from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
 from train.resume import SeededShuffle
 
@@ -146,32 +147,6 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         idx = np.arange(len(ds)) if indices is None else indices
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, ds.cells[idx], ds.values[idx])])
         return _batch(x, ds.labels[idx])
-
-    def _read_negatives(self, path: str) -> np.ndarray:
-        """``states [N, D]`` of one ``negatives`` file, checked against the env (one-line errors)."""
-        file = Path(path)
-        check(file.is_file(), f"negatives: {path} does not exist")
-        try:
-            with np.load(file, allow_pickle=False) as data:
-                arrays = {k: np.asarray(data[k]) for k in data.files if k in ("states", "env")}
-                keys = list(data.files)
-        except (OSError, ValueError, EOFError) as e:
-            raise ConfigError(f"negatives: {path} is not a readable .npz file ({type(e).__name__})") from None
-        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {keys})")
-        check(np.issubdtype(arrays["states"].dtype, np.number),
-              f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
-        states = arrays["states"].astype(np.float64)
-        env = str(arrays["env"]) if "env" in arrays else None
-        check(env in (None, "", self.core.name), f"negatives: {path} holds {env} states, not {self.core.name}")
-        check(states.ndim == 2 and states.shape[1] == self.core.state_dim and len(states) > 0,
-              f"negatives: {path} holds states of shape {list(states.shape)}, not [N > 0, {self.core.state_dim}]")
-        check(bool(np.isfinite(states).all()), f"negatives: {path} holds non-finite values")
-        return states
-
-    def _negatives(self) -> list[torch.Tensor]:
-        states = np.concatenate(self._negative_states)
-        images = [self._resize(im) for im in render_in_chunks(self.core, states)]
-        return _batch(torch.from_numpy(np.concatenate(images)), None)
 
     def _random(self, n: int, seed: int) -> list[torch.Tensor]:
         states = self.core.reset(np.random.default_rng(seed), n)
@@ -524,12 +499,10 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         file = Path(path)
         check(file.is_file(), f"negatives: {path} does not exist")
         try:
-            with np.load(file, allow_pickle=False) as data:
-                arrays = {k: np.asarray(data[k]) for k in data.files if k in ("states", "env")}
-                keys = list(data.files)
-        except (OSError, ValueError, EOFError) as e:
-            raise ConfigError(f"negatives: {path} is not a readable .npz file ({type(e).__name__})") from None
-        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {keys})")
+            arrays = load_npz(file, ())
+        except FlatplayError as e:
+            raise ConfigError(f"negatives: {e}") from None
+        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {sorted(arrays)})")
         check(np.issubdtype(arrays["states"].dtype, np.number),
               f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
         states = arrays["states"].astype(np.float64)
