@@ -208,27 +208,20 @@ class TotalReward:
             self.timings["render"] += seconds
             return {name: self._evaluate(name, states, images) for name in self.image_terms}
         bounds = [(a, min(a + self.chunk, n)) for a in range(0, n, self.chunk)]
-
-        def draw(k: int) -> Any:
-            a, b = bounds[k]
-            if self.render_ahead:
-                return self._pool.submit(self._render, states[a:b])
-            images, seconds = self._render(states[a:b])
-            self.timings["render"] += seconds
-            return images
-
-        pending = draw(0)
+        pending = self._pool.submit(self._render, states[:bounds[0][1]]) if self.render_ahead else None
         parts: dict[str, list[dict[str, Any]]] = {name: [] for name in self.image_terms}
         for k, (a, b) in enumerate(bounds):
-            images = self._collect("render", pending) if self.render_ahead else pending
-            if k + 1 < len(bounds) and self.render_ahead:
-                pending = draw(k + 1)
+            if self.render_ahead:
+                images = self._collect("render", pending)
+                if k + 1 < len(bounds):  # the next chunk is drawn while this one is scored
+                    pending = self._pool.submit(self._render, states[b:bounds[k + 1][1]])
+            else:
+                images, seconds = self._render(states[a:b])
+                self.timings["render"] += seconds
             for name in self.image_terms:
                 parts[name].append(self._evaluate(name, states[a:b], images))
             if self.progress is not None:
                 self.progress(b, n)
-            if k + 1 < len(bounds) and not self.render_ahead:
-                pending = draw(k + 1)
         return {name: _concat(name, chunks) for name, chunks in parts.items()}
 
     def _outputs(self, states: np.ndarray) -> tuple[np.ndarray, dict[str, dict[str, Any]]]:
