@@ -11,13 +11,12 @@ the model's next training (``ClipRendersDataModule(negatives=[FILE.npz])``).
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
 
 from flatplay import atomic
-from flatplay.errors import ConfigError
+from flatplay.errors import ConfigError, OneLineArgumentParser
 
 OUT_FILE = "judge.json"
 
@@ -41,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     """``flatplay judge``: judge run directories post hoc (see the module docstring)."""
     from flatplay.judges.run import false_positives, judge_run  # here: --help stays light (no plan import)
 
-    parser = argparse.ArgumentParser(prog="flatplay judge", description=__doc__.split("\n\n")[0])
+    parser = OneLineArgumentParser(prog="flatplay judge", description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished run directories (flatplay plan --out)")
     parser.add_argument("--out", metavar="DIR", help=f"also write the results to DIR/{OUT_FILE}")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
