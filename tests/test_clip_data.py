@@ -68,6 +68,7 @@ def test_negatives_are_rendered_once_each_with_a_uniform_target(tmp_path):
 @pytest.mark.parametrize("content, message", [
     (None, "does not exist"),
     (b"not a zip", "not a readable .npz"),
+    ("truncated", "not a readable .npz"),
     ({"other": np.zeros((2, 30))}, "has no 'states' array"),
     ({"states": np.zeros((2, 29))}, "not \\[N > 0, 30\\]"),
     ({"states": np.zeros((2, 30)), "env": np.array("shapegrid")}, "holds shapegrid states, not tangram"),
@@ -76,7 +77,10 @@ def test_negatives_are_rendered_once_each_with_a_uniform_target(tmp_path):
 ])
 def test_bad_negatives_files_are_one_line(tmp_path, content, message):
     path = tmp_path / "neg.npz"
-    if isinstance(content, bytes):
+    if content == "truncated":  # a real archive cut in half: a BadZipFile inside numpy
+        np.savez(path, states=np.zeros((50, 30)))
+        path.write_bytes(path.read_bytes()[:200])
+    elif isinstance(content, bytes):
         path.write_bytes(content)
     elif content is not None:
         np.savez(path, **content)
