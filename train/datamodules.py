@@ -29,7 +29,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from flatplay.data.arrangements import render_in_chunks
 from flatplay.data.grid import grid_dataset, render_grid, source_categories
-from flatplay.data.mnist import has_split
+from flatplay.data.mnist import ensure_mnist, has_split, mnist_folder
 from flatplay.data.scrambled import scrambled_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
@@ -77,7 +77,12 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
     """Digits (or glyphs) on the ShapeGridWorld grid for flatnet (Appendix E, Table E.1).
 
     Args:
-        source: ``"digits"`` (bundled, default), ``"mnist:PATH"`` (local IDX files) or ``"glyphs"``.
+        source: ``"digits"`` (bundled, default), ``"mnist:PATH"`` (MNIST's IDX files in PATH or in
+            torchvision's layout PATH/MNIST/raw; :mod:`flatplay.data.mnist`) or ``"glyphs"``.
+        download: with ``"mnist:PATH"`` and no files there, download MNIST into PATH/MNIST/raw
+            through torchvision's ``MNIST`` class first.
+        train_first: train on the first N labelled training images only (MNIST: the first N of
+            the training files, the same from any copy that starts with the official images).
         env_params: ShapeGridWorld parameters the model will play with (grid, cell size, shape,
             invert, n_pixels); the labelled images are registered and drawn with exactly these.
         random_size: R, the number of uniform-labelled random arrangements added to training
@@ -99,9 +104,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
                  val_fraction: float = 0.2, val_random: int = 1000, threshold_ratio: float = 0.0,
                  skeletonize: bool = False, glyphs_per_class: int = 50, input_size: int = 28,
                  batch_size: int = 128, num_workers: int = 0, seed: int = 0, scrambled_size: int = 0,
-                 scramble_power: float = 1.0):
+                 scramble_power: float = 1.0, download: bool = False, train_first: int | None = None):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
+        check(train_first is None or train_first >= 1, f"train_first must be >= 1 or null, got {train_first}")
+        check(not download or source.startswith("mnist:"), "download: true needs source 'mnist:PATH'")
         check(scrambled_size >= 0, f"scrambled_size must be >= 0, got {scrambled_size}")
         check(scramble_power > 0, f"scramble_power must be > 0, got {scramble_power}")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
@@ -109,11 +116,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
         self.save_hyperparameters()
         self.core = make_core("shapegrid", **(env_params or {}))
-        if source.startswith("mnist:"):
-            check(Path(source[6:]).is_dir(), f"source: MNIST folder {source[6:]} does not exist",
-                  FlatplayError)
-            check(has_split(source[6:], "train"), f"source: {source[6:]} lacks train-images-idx3-ubyte[.gz] "
-                  "or train-labels-idx1-ubyte[.gz]", FlatplayError)
+        if source.startswith("mnist:") and not download:
+            try:
+                mnist_folder(source[6:], "train")
+            except FlatplayError as e:
+                raise FlatplayError(f"source: {e}") from None
         self.categories = source_categories(source)
         self._tensors: dict[str, list[torch.Tensor]] = {}
         self._grids: dict = {}  # registered datasets of this module (grid_dataset's cache)
@@ -140,7 +147,7 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         h = self.hparams
         return grid_dataset(h.source, h.env_params, split=split, threshold_ratio=h.threshold_ratio,
                             skeletonize=h.skeletonize, glyphs_per_class=h.glyphs_per_class, seed=h.seed,
-                            cache=self._grids)
+                            cache=self._grids, first=h.train_first if split == "train" else None)
 
     def _labelled(self, split: str, indices: np.ndarray | None = None) -> list[torch.Tensor]:
         ds = self._grid(split)
@@ -168,6 +175,8 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         if self._tensors:
             return
         h = self.hparams
+        if h.source.startswith("mnist:") and h.download:
+            ensure_mnist(h.source[6:], download=True)
         if h.source.startswith("mnist:") and has_split(h.source[6:], "test"):
             tr = None
             train_lab, val_lab = self._labelled("train"), self._labelled("test")

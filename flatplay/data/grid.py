@@ -40,8 +40,14 @@ class GridDataset:
 
 
 def load_source(source: str, *, split: str = "train", glyphs_per_class: int = 50,
-                seed: int = 0) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """``(images uint8 [N, h, w], labels, categories)`` of a labelled source (white on black)."""
+                seed: int = 0, first: int | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """``(images uint8 [N, h, w], labels, categories)`` of a labelled source (white on black);
+    ``first``: only its first N images (MNIST: of the split's files)."""
+    if first is not None:
+        images, labels, categories = load_source(source, split=split, glyphs_per_class=glyphs_per_class, seed=seed)
+        check(not isinstance(first, bool) and isinstance(first, (int, np.integer)) and 1 <= first <= len(images),
+              f"first must be an integer in [1, {len(images)}] (the images of {source!r}), got {first!r}")
+        return images[:first], labels[:first], categories
     from flatplay.data.digits import DIGIT_CATEGORIES, load_bundled_digits
 
     if source == "digits":
@@ -95,8 +101,9 @@ def register_images(images: np.ndarray, core, *, threshold_ratio: float = 0.0,
 
 def grid_dataset(source: str, env_params: dict[str, Any] | None = None, *, split: str = "train",
                  threshold_ratio: float = 0.0, skeletonize: bool = False, glyphs_per_class: int = 50,
-                 seed: int = 0, cache: dict | None = None) -> GridDataset:
-    """The labelled ``source`` registered to the ShapeGridWorld of ``env_params``.
+                 seed: int = 0, cache: dict | None = None, first: int | None = None) -> GridDataset:
+    """The labelled ``source`` registered to the ShapeGridWorld of ``env_params`` (``first``: only
+    its first N images, :func:`load_source`).
 
     With a dict as ``cache`` the result is kept there under a key of every argument, and a later
     call with the same arguments and the same dict returns the same object without registering
@@ -106,11 +113,12 @@ def grid_dataset(source: str, env_params: dict[str, Any] | None = None, *, split
 
     core = make_core("shapegrid", **(env_params or {}))
     key = json.dumps([source, split, core.params_dict(), threshold_ratio, skeletonize,
-                      glyphs_per_class if source == "glyphs" else None, seed if source == "glyphs" else None],
-                     sort_keys=True, default=str)
+                      glyphs_per_class if source == "glyphs" else None, seed if source == "glyphs" else None]
+                     + ([first] if first is not None else []), sort_keys=True, default=str)
     if cache is not None and key in cache:
         return cache[key]
-    images, labels, categories = load_source(source, split=split, glyphs_per_class=glyphs_per_class, seed=seed)
+    images, labels, categories = load_source(source, split=split, glyphs_per_class=glyphs_per_class, seed=seed,
+                                             first=first)
     cells, values = register_images(images, core, threshold_ratio=threshold_ratio, skeletonize=skeletonize)
     ds = GridDataset(cells, values, labels, list(categories))
     if cache is not None:
