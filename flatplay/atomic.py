@@ -235,16 +235,20 @@ def check_output_folder(path: str | os.PathLike, what: str = "--out") -> Path:
     return Path(text)
 
 
-def check_output_file(path: str | os.PathLike, what: str = "output") -> Path:
-    """Refuse, before any work, an output file that cannot be written: an empty name, a folder, an
-    existing non-regular file (``/dev/null``, a fifo), or a place :func:`check_output_folder` refuses
-    for its folder (under /proc, /sys, /dev; through a file; not writable). Creates nothing."""
+def check_output_file(path: str | os.PathLike, what: str = "output", suffixes: tuple[str, ...] = ()) -> Path:
+    """Refuse, before any work, an output file that cannot be written: an empty name, a name that
+    does not end in one of ``suffixes`` (when given: what the file will hold, e.g. ``(".png",)``), a
+    folder, an existing non-regular file (``/dev/null``, a fifo), or a place
+    :func:`check_output_folder` refuses for its folder (under /proc, /sys, /dev; through a file; not
+    writable). Creates nothing."""
     text = os.fspath(path)
     if not text.strip():
         raise ConfigError(f"{what} must name a file, got {text!r}")
     target = Path(text)
     if target.is_dir():
         raise ConfigError(f"{what} {text} is a folder; give a file name")
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise ConfigError(f"{what}: expected a {' or '.join(suffixes)} file name, got {text!r}")
     if not os.path.lexists(target):
         check_output_folder(text, what=what)  # its nearest existing folder must take new files
         return target

@@ -12,9 +12,11 @@ way, so whatever a run saved step by step stays resumable.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import threading
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Iterator
 
 
@@ -30,6 +32,69 @@ def check(condition: bool, message: str, exc: type[FlatplayError] = ConfigError)
     """Raise ``exc(message)`` unless ``condition`` holds."""
     if not condition:
         raise exc(message)
+
+
+def check_input(path: str | os.PathLike, what: str, want: str = "file",
+                exc: type[FlatplayError] = FlatplayError) -> Path:
+    """``path`` if it is an existing ``want`` (``"file"`` or ``"folder"``), else one line that says
+    which it is not: ``"<what> 'P' does not exist"``, ``"... is a folder, not a file"``, ``"... is a
+    file, not a folder"`` (a regular file given as a run directory is not "missing")."""
+    if want not in ("file", "folder"):
+        raise ValueError(f"want must be 'file' or 'folder', got {want!r}")
+    target = Path(path)
+    text = repr(os.fspath(path))
+    if not os.path.lexists(target) or not target.exists():
+        raise exc(f"{what} {text} does not exist")
+    if want == "file" and target.is_dir():
+        raise exc(f"{what} {text} is a folder, not a file")
+    if want == "file" and not target.is_file():
+        raise exc(f"{what} {text} is not a regular file")
+    if want == "folder" and not target.is_dir():
+        raise exc(f"{what} {text} is a file, not a folder")
+    return target
+
+
+def config_file_args(argv: list[str]) -> list[str]:
+    """The values of every ``--config FILE`` / ``--config=FILE`` (and ``-c FILE``) in ``argv``."""
+    paths = [a.split("=", 1)[1] for a in argv if a.startswith("--config=")]
+    return paths + [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in ("--config", "-c")]
+
+
+def check_config_file(path: str | os.PathLike, what: str = "--config", holds: str | None = None) -> object:
+    """The YAML data of config file ``path``, or one line naming it: a folder, a file that cannot be
+    read, text that is not UTF-8 (e.g. UTF-16), invalid YAML (with line and column), or, with
+    ``holds`` (the keys it should have, for the message), anything but a mapping. A missing file is
+    left to the caller (jsonargparse reads a value that names no file as inline YAML)."""
+    import yaml  # here: flatplay.errors is imported by every --help path
+
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"{what} {path}: is a folder, not a config file")
+    try:
+        text = target.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{what} {path}: not UTF-8 text (save the file as UTF-8)") from None
+    except OSError as e:
+        raise ConfigError(f"{what} {path}: cannot be read ({e.strerror or e})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ConfigError(f"{what} {path}: not valid YAML ({problem}{where})") from None
+    if holds is not None and not isinstance(data, dict):
+        raise ConfigError(f"{what} {path} must hold a YAML mapping ({holds}), "
+                          f"got {'nothing' if data is None else type(data).__name__}")
+    return data
+
+
+def check_config_files(argv: list[str], holds: str | None = None) -> None:
+    """:func:`check_config_file` for each ``--config FILE`` of ``argv`` that names a file, before a
+    parser reads it (jsonargparse would spread the problem over lines or raise a traceback)."""
+    for path in config_file_args(argv):
+        if Path(path).exists():
+            check_config_file(path, "--config", holds)
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 from PIL import Image, ImageOps
 
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, check_input
 
 MODES = ("rgb", "grey")
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -55,9 +55,7 @@ def read_image(path: str | os.PathLike, mode: str = "rgb", *, what: str = "image
     """
     if mode not in MODES:
         raise ConfigError(f"mode: expected one of {list(MODES)}, got {mode!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise FlatplayError(f"{what}: image file {str(path)!r} does not exist")
+    path = check_input(path, f"{what}: image file")
     try:
         values, top = _decode(path)
         if top == 255 and _png_bit_depth(path) == 16:  # 16-bit colour that Pillow reduced to 8 bits

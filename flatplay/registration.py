@@ -28,7 +28,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from flatplay.envs.shapegrid import ShapeGridCore, ShapeGridParams
+from flatplay.envs import core_class
 from flatplay.errors import ConfigError
 from flatplay.images import read_image
 
@@ -52,7 +52,7 @@ class Registration:
                       initial_cells=tuple(map(tuple, self.cells.tolist())),
                       initial_values=tuple(self.values.tolist()))
         fields.update(overrides)
-        return ShapeGridParams(**fields)
+        return grid_core().params_cls(**fields)
 
 
 def register(image: Any, *, width: int = 28, height: int = 28, threshold_ratio: float = 0.0,
@@ -123,10 +123,10 @@ def to_image(cells: Any, params: Any = None, *, values: np.ndarray | None = None
         values = cells.values if values is None else values
         cells = cells.cells
     if params is None:
-        params = ShapeGridParams()
+        params = grid_core().params_cls()
     elif isinstance(params, dict):
-        params = ShapeGridParams(**{"n_pixels": 1, **params})
-    core = ShapeGridCore(params)
+        params = grid_core().params_cls(**{"n_pixels": 1, **params})
+    core = grid_core()(params)
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     if len(cells) == 0:  # nothing registered: the empty canvas
         return np.full(core.image_shape, 255 if params.invert else 0, dtype=np.uint8)
@@ -193,7 +193,13 @@ class GridImage:
     registration: Registration | None
 
 
-GRID_ENV = ShapeGridCore.name  # the env whose renders images are registered to
+GRID_ENV = "shapegrid"  # the env whose renders images are registered to
+
+
+def grid_core() -> type:
+    """The core class of :data:`GRID_ENV`, from the env table (registration builds on the table, not
+    on the env's module, which itself builds on registered data: flatplay.data.grid)."""
+    return core_class(GRID_ENV)
 
 
 def register_to_grid(image: Any, params: Any, *, invert: bool | str = "auto", fit: bool = True) -> GridImage:
@@ -231,12 +237,14 @@ def is_render(image: Any, params: Any) -> bool:
     return bool((outside == bg).all() and (inside == inside[:, :, :1, :1]).all())
 
 
-def grid_params(params: Any) -> ShapeGridParams:
-    if isinstance(params, ShapeGridParams):
+def grid_params(params: Any):
+    """``params`` as the grid env's params dataclass (ShapeGridParams): given as one or as its dict."""
+    params_cls = grid_core().params_cls
+    if isinstance(params, params_cls):
         return params
     if isinstance(params, dict):
         try:
-            return ShapeGridParams(**params)
+            return params_cls(**params)
         except TypeError as e:  # a key this version's ShapeGridWorld does not know
             raise ConfigError(f"registration: grid params do not fit ShapeGridWorld ({e})") from None
     raise ConfigError(f"registration: grid params must be ShapeGridParams or a dict, got {type(params).__name__}")

@@ -27,18 +27,18 @@ import shlex
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-import yaml
 from jsonargparse import ActionConfigFile, ArgumentParser, Namespace
 from tqdm import tqdm
 
 from flatplay import atomic, short
 from flatplay.envs import make_core
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, check_config_files
+from flatplay.runs import STEPS, read_steps
 from plan import config, estimate
 from plan.config import EnvConfig, PlanConfig, PlannerConfig, RunConfig, from_dict, validate
 from plan.freeplay import FreePlay, build
 from plan.plots import plot_aggregate
-from plan.rundir import LOCK_HINT, STEPS, RunDir, read_steps
+from plan.rundir import LOCK_HINT, RunDir
 from plan.tracking import plan_tracking
 
 SECTIONS = ("env", "reward", "planner", "run")
@@ -102,7 +102,7 @@ class _Exit(Exception):
 
 def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
     """Parse ``flatplay plan`` arguments into (PlanConfig, namespace); one-line errors."""
-    _check_config_file(config_path(argv))
+    check_config_files(argv, holds="env, reward, planner, run")
     parser = make_parser()
     try:
         ns = parser.parse_args(argv)
@@ -122,20 +122,6 @@ def parse(argv: list[str]) -> tuple[PlanConfig, Namespace]:
         raise ConfigError(_first_line(e)) from None
     validate(cfg)
     return cfg, ns
-
-
-def _check_config_file(path: str | None) -> None:
-    """A --config file that YAML reads as something other than a mapping (empty, a list, a word) is
-    refused by name; a missing or unparsable file is left to the parser's own message."""
-    if not path or not Path(path).is_file():
-        return
-    try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError, OSError):
-        return
-    if not isinstance(data, dict):
-        raise ConfigError(f"--config {path} must hold a YAML mapping (env, reward, planner, run), "
-                          f"got {'nothing' if data is None else type(data).__name__}")
 
 
 def _first_line(e: Exception) -> str:

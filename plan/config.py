@@ -318,6 +318,14 @@ def validate(cfg: PlanConfig) -> None:
     for name, spec in TERMS.items():
         term_cfg = getattr(cfg.reward, name)
         check(math.isfinite(term_cfg.weight), f"reward.{name}.weight must be a finite number, got {term_cfg.weight}")
+        # (2.29) adds the terms with lambda >= 0: a negative weight would silently turn the term around
+        check(term_cfg.weight >= 0, f"reward.{name}.weight must be >= 0, got {term_cfg.weight} (a negative weight "
+                                    f"turns the term around: the planner would seek what the term penalizes)")
+        sched = term_cfg.schedule
+        if sched is not None:
+            lowest = min([sched.start, sched.end] if sched.kind == "linear" else list(sched.values))
+            check(lowest >= 0, f"reward.{name}.schedule must stay >= 0, got {lowest} (a negative weight turns "
+                               f"the term around)")
         if spec.params_of is not None:
             check_params(f"reward.{name}.params", term_cfg.params, spec.params_of, spec.given)
         if term_cfg.enabled:

@@ -19,7 +19,7 @@ from pathlib import Path
 from flatplay.atomic import check_output_folder
 from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
 from plan.cli import parse, play_all
-from plan.rundir import SUMMARY
+from flatplay.runs import SUMMARY
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_CONFIGS = {"shapegrid": REPO / "configs" / "plan" / "demo.yaml",

@@ -12,7 +12,7 @@ import yaml
 
 from plan.config import from_dict
 from plan.freeplay import build, run
-from plan.rundir import read_steps
+from flatplay.runs import read_steps
 
 # ShapeGridWorld 10 x 10 with 6 pixels, RaIR only, the score cache on: a step takes milliseconds
 CONFIG = {

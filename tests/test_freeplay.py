@@ -18,7 +18,8 @@ from plan import config as plan_config
 from plan.cli import main as plan_main, parse
 from plan.config import Schedule, TermConfig, from_dict, register_term
 from plan.freeplay import FreePlay, build
-from plan.rundir import OUTPUTS, read_config, read_steps, read_trajectory
+from flatplay.runs import OUTPUTS, read_steps, read_trajectory
+from plan.rundir import read_config
 
 torch.set_num_threads(1)
 

@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from flatplay import atomic
 from flatplay.cli import main as flatplay_main
 from helpers_rundir import CONFIG, config_data, interrupted_run, snapshot
-from plan import rundir
+from flatplay import runs
 from plan.config import PlannerConfig, RunConfig
 
 IDENT = st.text(string.ascii_lowercase + "_", min_size=1, max_size=12)
@@ -179,8 +179,8 @@ def _rewrite_npz(path, change):
     atomic.write_npz(path, **arrays)
 
 
-NPZ_KEYS = list(rundir.STATE_KEYS)
-FILES = [rundir.RESUME, rundir.STEPS, "resume_cache/000001.npz", "resume_cache/000003.npz", rundir.CONFIG]
+NPZ_KEYS = list(runs.STATE_KEYS)
+FILES = [runs.RESUME, runs.STEPS, "resume_cache/000001.npz", "resume_cache/000003.npz", runs.CONFIG]
 
 
 @st.composite
@@ -216,7 +216,7 @@ def damages(draw):
                 arrays[key] = np.where(np.arange(a.size).reshape(a.shape) == a.size // 2, a + noise, a)
             else:
                 arrays[key] = np.array("{" + str(noise))
-        return lambda d: _rewrite_npz(d / rundir.RESUME, change)
+        return lambda d: _rewrite_npz(d / runs.RESUME, change)
     if kind == "step line":
         index = draw(st.integers(0, 2))
         how = draw(st.sampled_from(["garble", "delete", "duplicate", "step", "action", "valid", "terms"]))
@@ -243,19 +243,19 @@ def damages(draw):
             return lines
 
         def damage(d):
-            lines = (d / rundir.STEPS).read_text().splitlines()
-            (d / rundir.STEPS).write_text("\n".join(edit(lines)) + "\n")
+            lines = (d / runs.STEPS).read_text().splitlines()
+            (d / runs.STEPS).write_text("\n".join(edit(lines)) + "\n")
         return damage
     if kind == "stray file":
         name = draw(st.text(string.ascii_letters + string.digits + "_-.", min_size=1, max_size=14).filter(
-            lambda n: not n.startswith(".") and rundir.CHUNK.fullmatch(n) is None))
-        return lambda d: (d / rundir.CACHE_DIR / name).write_bytes(b"stray")
+            lambda n: not n.startswith(".") and runs.CHUNK.fullmatch(n) is None))
+        return lambda d: (d / runs.CACHE_DIR / name).write_bytes(b"stray")
     key = draw(st.sampled_from([("planner", "horizon"), ("run", "seed"), ("env", "params")]))
 
     def change_config(d):
-        saved = yaml.safe_load((d / rundir.CONFIG).read_text())
+        saved = yaml.safe_load((d / runs.CONFIG).read_text())
         saved[key[0]][key[1]] = {"x": 1} if key == ("env", "params") else saved[key[0]][key[1]] + 1
-        (d / rundir.CONFIG).write_text(yaml.safe_dump(saved, sort_keys=False))
+        (d / runs.CONFIG).write_text(yaml.safe_dump(saved, sort_keys=False))
     return change_config
 
 

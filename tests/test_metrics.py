@@ -11,7 +11,7 @@ from flatplay import atomic
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError
 from flatplay.data.splits import split_indices
-from plan import rundir
+from flatplay import runs
 from flatplay.rewards.semantics import SemanticsReward
 from plan.compare import measures as M
 from plan.compare import models as Mo
@@ -161,8 +161,8 @@ def test_score_states_renders_duplicates_once(core):
 def test_posthoc_rescoring_of_a_run_directory(core, tmp_path):
     states = S.random_rollouts(S.rollout_core(core), core.reset(np.random.default_rng(2), 1), 5,
                                np.random.default_rng(3))[0]
-    atomic.write_text(tmp_path / rundir.CONFIG, "env:\n  name: shapegrid\n  params: {}\nrun: {seed: 0}\n")
-    atomic.write_npz(tmp_path / rundir.TRAJECTORY, states=states, actions=np.zeros((5, 2)),
+    atomic.write_text(tmp_path / runs.CONFIG, "env:\n  name: shapegrid\n  params: {}\nrun: {seed: 0}\n")
+    atomic.write_npz(tmp_path / runs.TRAJECTORY, states=states, actions=np.zeros((5, 2)),
                      valid=np.ones(5, bool))
     conf = model(ConfidentScorer(), "confident")
     (r,) = P.posthoc_scores([conf], tmp_path)
@@ -170,8 +170,8 @@ def test_posthoc_rescoring_of_a_run_directory(core, tmp_path):
     direct = conf.evaluate(states, core.render(states))
     np.testing.assert_allclose(r["reward"], direct["reward"])
     assert r["cumulative_reward"] == pytest.approx(float(direct["reward"].sum()))
-    (tmp_path / rundir.TRAJECTORY).unlink()
-    with pytest.raises(FlatplayError, match=rundir.TRAJECTORY):
+    (tmp_path / runs.TRAJECTORY).unlink()
+    with pytest.raises(FlatplayError, match=runs.TRAJECTORY):
         P.load_run(tmp_path)
 
 

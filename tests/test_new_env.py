@@ -156,7 +156,7 @@ def test_bead_dynamics_by_hand():
 
 def test_plan_runs_with_semantics_and_rair(tmp_path):
     from plan.cli import main as plan_main
-    from plan.rundir import read_steps
+    from flatplay.runs import read_steps
 
     cfg = {"env": {"name": "beads", "params": PARAMS},
            "reward": {"semantics": {"weight": 1.0, "scorer": tiny_bead_flatnet(tmp_path)},

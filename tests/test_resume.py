@@ -15,7 +15,8 @@ import yaml
 
 from plan.config import from_dict
 from plan.freeplay import build, run
-from plan.rundir import CACHE_DIR, RunDir, read_steps
+from flatplay.runs import CACHE_DIR, read_steps
+from plan.rundir import RunDir
 
 CONFIG = {
     "env": {"name": "shapegrid", "params": {"width": 10, "height": 10, "n_pixels": 6, "size": 4}},

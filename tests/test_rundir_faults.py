@@ -28,7 +28,7 @@ from flatplay.cli import main as flatplay_main
 from flatplay.errors import FlatplayError
 from helpers_rundir import (CMD, ENV, assert_same_results, config_data, finished_run, interrupted_run,
                             plan_subprocess, snapshot, write_config)
-from plan import rundir
+from flatplay import runs
 from plan.cli import parse_seeds
 from plan.compare import posthoc
 
@@ -74,7 +74,7 @@ def _config_file(path, **run):
 
 # --- SIGKILL at every kind of write ----------------------------------------------------------------
 def test_sigkill_at_every_kind_of_write_then_resume_gives_the_same_run(tmp_path, reference):
-    chunks = sorted(p.name for p in (reference["full"] / rundir.CACHE_DIR).glob("*.npz"))
+    chunks = sorted(p.name for p in (reference["full"] / runs.CACHE_DIR).glob("*.npz"))
     assert len(chunks) == 4  # every step scored new states: one chunk each
     kills = (["config.yaml", "resume.npz:1", "steps.jsonl:1", f"resume_cache/{chunks[0]}", "resume.npz:2"]
              + [f"resume_cache/{c}" for c in chunks[1:]]
@@ -93,7 +93,7 @@ def test_sigkill_at_every_kind_of_write_then_resume_gives_the_same_run(tmp_path,
     with np.load(out / "resume.npz") as a, np.load(reference["full"] / "resume.npz") as b:
         assert all(np.array_equal(a[k], b[k]) for k in b.files) and a.files == b.files
     for chunk in chunks:
-        with np.load(out / rundir.CACHE_DIR / chunk) as a, np.load(reference["full"] / rundir.CACHE_DIR / chunk) as b:
+        with np.load(out / runs.CACHE_DIR / chunk) as a, np.load(reference["full"] / runs.CACHE_DIR / chunk) as b:
             assert all(np.array_equal(a[k], b[k]) for k in b.files)
 
 
@@ -102,7 +102,7 @@ def test_temp_files_of_interrupted_writes_are_removed_on_the_next_start(tmp_path
     shutil.copytree(reference["cut"], out)
     # what SIGKILL mid-write leaves, with today's names and with those before the .tmp- mark
     temps = [out / ".resume.npz.tmp-k2j3h4g5.npz", out / ".steps.jsonl.a8s7d6f5.jsonl",
-             out / rundir.CACHE_DIR / ".000004.npz.q1w2e3r4.npz", out / rundir.CACHE_DIR / ".000004.npz.tmp-zz.npz"]
+             out / runs.CACHE_DIR / ".000004.npz.q1w2e3r4.npz", out / runs.CACHE_DIR / ".000004.npz.tmp-zz.npz"]
     for t in temps:
         t.write_bytes(b"PK\x03\x04 half an archive")
     keep = out / ".gitignore"  # hidden files that are no temp stay
@@ -144,7 +144,7 @@ def _pickled_npz(path):
     np.savez(path, **arrays)
 
 
-R, S, C = rundir.RESUME, rundir.STEPS, rundir.CACHE_DIR
+R, S, C = runs.RESUME, runs.STEPS, runs.CACHE_DIR
 D = 14  # the state of 6 pixels: x, y of each, the pixel in focus and for how long
 DAMAGES = {
     # resume.npz
@@ -246,14 +246,14 @@ def test_damaged_finished_run_is_refused_on_resume_and_post_hoc(tmp_path, refere
 def test_post_hoc_reader_checks_the_trajectory_against_the_env(tmp_path, reference):
     out = tmp_path / "full"
     shutil.copytree(reference["full"], out)
-    traj = rundir.read_trajectory(out)
+    traj = runs.read_trajectory(out)
     assert traj["states"].shape == (5, D) and traj["actions"].shape == (4, 2) and traj["valid"].dtype == bool
     _npz(out / "trajectory.npz", states=lambda s: s[:, :10])
     with pytest.raises(FlatplayError, match=r"trajectory.npz: entry 'states' has shape \[5, 10\], expected \[\*, 14\]"):
-        rundir.read_trajectory(out)
+        runs.read_trajectory(out)
     (out / "config.yaml").write_text("env: {name: nowhere}\n")
     with pytest.raises(FlatplayError, match="config.yaml: its env cannot be built here"):
-        rundir.read_trajectory(out)
+        runs.read_trajectory(out)
 
 
 # --- interruptions ------------------------------------------------------------------------------------

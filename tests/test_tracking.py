@@ -297,7 +297,7 @@ def _plan_config(tmp_path, tiny_flatnet_export, max_steps=4, **wandb):
 
 def test_plan_logs_every_step_and_resume_continues_the_run(tmp_path, wandb_env, tiny_flatnet_export, capsys):
     from flatplay.cli import main
-    from plan.rundir import read_steps
+    from flatplay.runs import read_steps
 
     path = _plan_config(tmp_path, tiny_flatnet_export, project="fp-plan", tags=["ci"], milestones=2)
     out = tmp_path / "run"

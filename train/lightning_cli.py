@@ -18,7 +18,9 @@ from typing import Optional
 
 from lightning.pytorch.cli import LightningCLI
 
-from train.cli import SUBCOMMANDS
+# Lightning's own subcommands (train.cli keeps a copy for its light --help path; it imports this
+# module, never the other way round)
+SUBCOMMANDS = tuple(LightningCLI.subcommands())
 
 # torch's intra-op thread count under trainer.deterministic when --threads is not given: CPU
 # reductions (convolution backward, matmul) split their sums by thread, so the trained weights
@@ -178,7 +180,8 @@ class TrainCLI(LightningCLI):
 
         The output folders (:func:`output_folders`) are locked for the whole fit
         (:func:`flatplay.atomic.folder_lock`): a second ``flatplay train`` writing there gets one line;
-        temp files of an interrupted checkpoint write are removed under the lock."""
+        temp files of an interrupted checkpoint write are removed under the lock (also those an
+        earlier, interrupted run left in its own ``version_N/checkpoints``)."""
         from contextlib import ExitStack
 
         from flatplay.atomic import folder_lock, remove_temps
@@ -191,8 +194,10 @@ class TrainCLI(LightningCLI):
         with ExitStack() as locks:
             for folder in folders:
                 locks.enter_context(folder_lock(folder, LOCK_HINT))
-                remove_temps(folder)
-                remove_temps(Path(folder) / "checkpoints")
+                # what an interrupted checkpoint write left (.epoch=E-step=S.ckpt.tmp-*.ckpt: unloadable), in
+                # the folder, its checkpoints/ and every earlier run's version_N/checkpoints/ under it
+                for place in (Path(folder), Path(folder) / "checkpoints", *Path(folder).glob("*/checkpoints")):
+                    remove_temps(place)
             try:
                 self.trainer.fit(model, **kwargs)
             except FlatplayError:
@@ -317,25 +322,9 @@ def run(argv: list[str]) -> None:
 
 
 def check_config_files(argv: list[str]) -> None:
-    """Each ``--config FILE`` that names a file must be readable YAML: a syntax error is one line with
-    the file, line and column (jsonargparse would report it split over lines, without the file)."""
-    import yaml
+    """Each ``--config FILE`` that names a file must be readable YAML (UTF-8) holding a mapping: a
+    problem is one line with the file (and the line and column of a syntax error), from the one
+    checker plan and sweep use too (:func:`flatplay.errors.check_config_files`)."""
+    from flatplay.errors import check_config_files as check
 
-    from flatplay.errors import ConfigError
-
-    paths = [a.split("=", 1)[1] for a in argv if a.startswith("--config=")]
-    paths += [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in ("--config", "-c")]
-    for path in map(Path, paths):
-        if path.is_dir():
-            raise ConfigError(f"--config {path}: is a folder, not a config file")
-        if not path.is_file():
-            continue  # jsonargparse says "File does not exist" (or reads the value as inline YAML)
-        try:
-            yaml.safe_load(path.read_text(encoding="utf-8"))
-        except yaml.YAMLError as e:
-            mark = getattr(e, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-            raise ConfigError(f"--config {path}: not valid YAML ({problem}{where})") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ConfigError(f"--config {path}: cannot be read ({e})") from None
+    check(argv, holds="model, data, trainer")

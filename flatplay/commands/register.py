@@ -93,9 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     its cells (``--npz``: ``cells``, ``values``); prints what was done and where it went."""
     args = build_parser().parse_args(argv)
     out = Path(args.out) if args.out is not None else Path(Path(args.image).stem + "_registered.png")
-    for flag, path in (("--out", out), ("--npz", args.npz)):
+    for flag, path, suffix in (("--out", out, ".png"), ("--npz", args.npz, ".npz")):
         if path is not None:
-            check_output_file(path, flag)  # before the work, not after it
+            check_output_file(path, flag, (suffix,))  # before the work, not after it
     grid, cap = _grid_of(args)
     reg = register(args.image, width=grid.width, height=grid.height, threshold_ratio=args.threshold_ratio,
                    skeletonize=args.skeletonize, invert=POLARITIES[args.polarity], max_objects=cap,

@@ -27,13 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from flatplay import atomic
-from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
+from flatplay.errors import ConfigError, OneLineArgumentParser, check_input
 from flatplay.images import read_image
 from flatplay.registration import GRID_ENV, register_to_grid
 from flatplay.rewards.semantics import DEFAULT_BASELINE, SemanticsReward, is_embedding_scorer
@@ -89,9 +88,7 @@ def read_categories(args: argparse.Namespace) -> list[str] | None:
             raise ConfigError("--categories: expected comma-separated names, got none")
         return cats
     if args.categories_file is not None:
-        path = Path(args.categories_file)
-        if not path.is_file():
-            raise FlatplayError(f"--categories-file: {path} does not exist")
+        path = check_input(args.categories_file, "--categories-file")
         cats = [ln.strip() for ln in path.read_text(encoding="utf-8").splitlines()
                 if ln.strip() and not ln.lstrip().startswith("#")]
         if not cats:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from flatplay import atomic
-from flatplay.errors import ConfigError, OneLineArgumentParser
+from flatplay.errors import ConfigError, OneLineArgumentParser, check_input
 
 OUT_FILE = "judge.json"
 
@@ -57,12 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.0 <= args.min_prob <= 1.0:
         raise ConfigError(f"--min-prob must lie in [0, 1], got {args.min_prob}")
     if args.false_positives is not None:
-        if not args.false_positives.endswith(".npz"):
-            raise ConfigError(f"--false-positives: expected a .npz file name, got {args.false_positives!r}")
-        atomic.check_output_file(args.false_positives, "--false-positives")
+        atomic.check_output_file(args.false_positives, "--false-positives", (".npz",))
+    if args.out is not None:  # a folder that can take judge.json, before anything is judged
+        atomic.check_output_folder(args.out, "--out")
+        atomic.check_output_file(Path(args.out) / OUT_FILE, "--out")
     for run in args.runs:  # refuse a bad argument before judging anything
-        if not Path(run).is_dir():
-            raise ConfigError(f"run directory {run!r} does not exist")
+        check_input(run, "run directory", "folder", ConfigError)
     every = args.every if args.every is not None or args.false_positives is None else 1
     results = [judge_run(run, every) for run in args.runs]
     if args.false_positives is not None:

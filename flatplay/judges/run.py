@@ -1,16 +1,14 @@
 """Post hoc judging of a run directory (issue 12, Section 1: "every run directory can be judged
 post hoc").
 
-The run is read through :mod:`plan.rundir` (this module, unlike the rest of
-:mod:`flatplay.judges`, builds on the planner package) (its config rebuilds the env core, ``trajectory.npz``
-holds every state); the reward model's top class comes from ``summary.json`` (``top_class``) or,
+The run is read through :mod:`flatplay.runs`, the run directory's format (its config rebuilds the
+env core, ``trajectory.npz`` holds every state); the reward model's top class comes from ``summary.json`` (``top_class``) or,
 for a run that has none, from the last record of ``steps.jsonl``. A run is *agreed* when the
 judge recognizes the reward model's top class in the final state.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -18,30 +16,25 @@ import numpy as np
 
 from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.judges import judge_for
-from plan import rundir
+from flatplay import runs
 
 
 def reward_model_top(run_dir: Path) -> tuple[dict[str, Any], str]:
     """``({"top_class", "top_prob"}, where)``: the reward model's verdict on the final state, from
     summary.json, else the last record of steps.jsonl (both None if neither has one)."""
-    summary_file = run_dir / rundir.SUMMARY
-    if summary_file.is_file():
-        try:
-            summary = json.loads(summary_file.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise FlatplayError(f"{summary_file} is not readable JSON") from None
-        if isinstance(summary, dict) and summary.get("top_class") is not None:
-            return {"top_class": str(summary["top_class"]), "top_prob": summary.get("top_prob")}, rundir.SUMMARY
-    records = rundir.read_steps(run_dir / rundir.STEPS)
+    summary = runs.read_summary(run_dir)
+    if summary is not None and summary.get("top_class") is not None:
+        return {"top_class": str(summary["top_class"]), "top_prob": summary.get("top_prob")}, runs.SUMMARY
+    records = runs.read_steps(run_dir / runs.STEPS)
     for record in reversed(records):
         if record.get("top_class") is not None:
-            return {"top_class": str(record["top_class"]), "top_prob": record.get("top_prob")}, rundir.STEPS
+            return {"top_class": str(record["top_class"]), "top_prob": record.get("top_prob")}, runs.STEPS
     return {"top_class": None, "top_prob": None}, ""
 
 
 def steps_top_classes(run_dir: Path) -> dict[int, tuple[str, float | None]]:
     """step -> the reward model's ``(top class, top prob)``, from steps.jsonl."""
-    return {int(r["step"]): (str(r["top_class"]), r.get("top_prob")) for r in rundir.read_steps(run_dir / rundir.STEPS)
+    return {int(r["step"]): (str(r["top_class"]), r.get("top_prob")) for r in runs.read_steps(run_dir / runs.STEPS)
             if "step" in r and r.get("top_class") is not None}
 
 
@@ -60,9 +53,8 @@ def judge_run(run_dir: str | Path, every: int | None = None) -> dict[str, Any]:
     if every is not None and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
         raise ConfigError(f"every must be a positive integer, got {every!r}")
     path = Path(run_dir)
-    cfg = rundir.read_config(path)
-    core = rundir.core_of(cfg, path / rundir.CONFIG)
-    states = np.asarray(rundir.read_trajectory(path)["states"], dtype=np.float64)
+    core = runs.run_core(path)
+    states = np.asarray(runs.read_trajectory(path, core)["states"], dtype=np.float64)
     judge = judge_for(core)
     if judge is None:
         raise FlatplayError(f"run {str(path)!r}: {core.title} has no judge")

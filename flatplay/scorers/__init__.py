@@ -29,6 +29,7 @@ from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.base import EmbeddingScorer, Scorer
 from flatplay.scorers.kinds import (PRECISIONS, LoadOptions, ScorerKind, check_precision, get_kind, kind_names,
                                     register_kind, spec_kind, spec_prefixes)
+from flatplay.scorers import shipped  # noqa: F401  (registers the kinds that ship: flatnet, openclip)
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 CHECKPOINT_SUFFIXES = (".ckpt", ".safetensors", ".pt", ".pth")

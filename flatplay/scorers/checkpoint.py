@@ -261,6 +261,27 @@ def check_torch_archive(path: str | os.PathLike) -> None:
         raise FlatplayError(f"checkpoint {path}: damaged or truncated torch checkpoint ({_first_line(e)})") from None
 
 
+def check_weights_file(path: str | os.PathLike, what: str) -> Path:
+    """Check a plain weights file that another library (open_clip) will read, by its first bytes,
+    before that library runs: a ``.safetensors`` name must hold a safetensors header, any other name
+    an intact zip-format torch archive (:func:`check_torch_archive`). A pickle under a safetensors
+    name, a bare pickle or pre-1.6 torch file (refused: loading it could run code), text or random
+    bytes are one line starting with ``what``."""
+    path = Path(path)
+    try:
+        head = _head(path)
+        if path.suffix == ".safetensors" or _is_safetensors(head, path):
+            if not _is_safetensors(head, path):
+                raise FlatplayError(_not_a_checkpoint(path, head))
+            return path
+        if not head.startswith(ZIP_MAGIC):
+            raise FlatplayError(_not_a_checkpoint(path, head))
+        check_torch_archive(path)
+    except FlatplayError as e:
+        raise FlatplayError(f"{what}: {e}") from None
+    return path
+
+
 def safe_torch_load(path: str | os.PathLike) -> Any:
     """``torch.load(weights_only=True)`` of a torch zip checkpoint with one-line errors: refuses
     pickles that would run code and damaged archives (:func:`check_torch_archive`) before torch

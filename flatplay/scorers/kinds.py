@@ -22,8 +22,10 @@ A kind is one row, added with :func:`register_kind` (docs/INTERFACES.md "How to 
   and the limit instead of allocating what it claims. A required key must be within its limits; an
   optional nested key only when present (a list of integers, e.g. ResNet layers, element by element).
 
-The two kinds that ship (``flatnet``, ``openclip``) are registered at the bottom of this module
-with the same call. :data:`PRECISIONS` is the one map of precision names to torch dtypes.
+The table imports none of its entries: the two kinds that ship (``flatnet``, ``openclip``) register
+into it with the same call from :mod:`flatplay.scorers.shipped` (which ``flatplay.scorers`` imports,
+so they are there before anything is loaded). :data:`PRECISIONS` is the one map of precision names
+to torch dtypes.
 """
 
 from __future__ import annotations
@@ -163,41 +165,3 @@ def torch_dtype(precision: str):
     import torch  # here, not at the top: the table is read by `flatplay --help` paths without torch
 
     return getattr(torch, PRECISIONS[check_precision(precision)])
-
-
-# --- the kinds that ship ---------------------------------------------------------------------------
-# Their loaders import torch / open_clip, so the rows point at these small functions, which import
-# the loader modules only when a scorer of that kind is loaded.
-def _flatnet_checkpoint(state_dict: dict[str, Any], meta: dict[str, Any], options: LoadOptions):
-    from flatplay.scorers.flatnet import flatnet_from_checkpoint
-
-    return flatnet_from_checkpoint(state_dict, meta, options)
-
-
-def _openclip_checkpoint(state_dict: dict[str, Any], meta: dict[str, Any], options: LoadOptions):
-    from flatplay.scorers.openclip import openclip_from_checkpoint
-
-    return openclip_from_checkpoint(state_dict, meta, options)
-
-
-def _openclip_spec(rest: str, options: LoadOptions):
-    from flatplay.scorers.openclip import openclip_from_spec
-
-    return openclip_from_spec(rest, options)
-
-
-# Size limits: far above any model of the thesis (flatnet inputs 28-58 px; CLIP up to ViT-bigG), far
-# below what would exhaust a machine's memory. (The loaders also build each network on torch's meta
-# device first and compare it with the file's weights, so no network is larger than its file.)
-FLATNET_LIMITS = {"input_size": (1, 512), "num_classes": (2, 100_000)}
-OPENCLIP_LIMITS = {
-    "model_cfg.embed_dim": (1, 16_384),
-    **{f"model_cfg.vision_cfg.{k}": v for k, v in {"image_size": (1, 2048), "layers": (1, 256), "width": (1, 16_384),
-                                                  "head_width": (1, 4096), "patch_size": (1, 1024)}.items()},
-    **{f"model_cfg.text_cfg.{k}": v for k, v in {"context_length": (1, 8192), "vocab_size": (1, 1_000_000),
-                                                "width": (1, 16_384), "heads": (1, 1024), "layers": (1, 256)}.items()},
-}
-register_kind("flatnet", architecture=("arch", "input_size", "num_classes"), from_checkpoint=_flatnet_checkpoint,
-              limits=FLATNET_LIMITS)
-register_kind("openclip", architecture=("model_name", "model_cfg"), from_checkpoint=_openclip_checkpoint,
-              from_spec=_openclip_spec, prompts=True, limits=OPENCLIP_LIMITS)

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from flatplay.errors import ConfigError, FlatplayError
-from flatplay.scorers.checkpoint import check_weights_fit, scorer_metadata
+from flatplay.scorers.checkpoint import check_weights_file, check_weights_fit, scorer_metadata
 from flatplay.scorers.device import Runner, resolve_batch_size
 from flatplay.scorers.kinds import LoadOptions, check_precision, torch_dtype
 from flatplay.scorers.preprocess import clip_affine, to_clip_tensor
@@ -273,6 +273,8 @@ def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", pr
         model_cfg = json.loads((path / "open_clip_config.json").read_text()).get("model_cfg")
         if not any(path.glob(p) for p in ("*.safetensors", "*.bin", "*.pth")):
             raise FlatplayError(f"scorer {spec}: no weights file (*.safetensors, *.bin, *.pth) in {path}")
+        for file in sorted(f for p in ("*.safetensors", "*.bin", "*.pth") for f in path.glob(p)):
+            check_weights_file(file, f"scorer {spec}")  # what its name says, before open_clip reads it
     else:
         if open_clip.get_model_config(model) is None:
             raise ConfigError(f"scorer {spec}: unknown open_clip model {model!r} (see open_clip.list_models())")
@@ -280,7 +282,7 @@ def load_openclip(model: str, pretrained: str | None, *, device: str = "cpu", pr
         if pretrained in (None, "", RANDOM):
             weights = None
         elif os.path.isfile(pretrained):
-            weights = pretrained
+            weights = str(check_weights_file(pretrained, f"scorer {spec}"))
         elif open_clip.get_pretrained_cfg(model, pretrained):
             tag_cfg = open_clip.get_pretrained_cfg(model, pretrained)
             weights = cached_tag_file(model, pretrained)

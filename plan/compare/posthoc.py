@@ -2,7 +2,7 @@
 re-rendered and scored by each model, the reward trajectory that model would have given on the same
 run.
 
-Run directories are read through :mod:`plan.rundir`'s readers (config and trajectory), so this
+Run directories are read through :mod:`plan.rundir.read_config` and :mod:`flatplay.runs` (trajectory), so this
 module knows nothing of their layout.
 """
 
@@ -16,6 +16,7 @@ import numpy as np
 from flatplay.envs import make_core
 from flatplay.errors import FlatplayError, check
 from flatplay.judges import judge_for
+from flatplay import runs
 from plan import rundir
 from plan.compare.measures import normalized_entropy
 from flatplay.scorers.fits import check_scorer_fits
@@ -25,10 +26,10 @@ from plan.compare.models import ScoredModel, score_states
 def load_run(run_dir: str | Path):
     """``(core, states [T+1, D], config)`` of a finished run directory, read by
     :func:`plan.rundir.read_config` (whose ``env`` rebuilds the core) and
-    :func:`plan.rundir.read_trajectory` (every state)."""
+    :func:`flatplay.runs.read_trajectory` (every state)."""
     config = rundir.read_config(run_dir)
     core = make_core(config.env.name, **(config.env.params or {}))
-    states = np.asarray(rundir.read_trajectory(run_dir)["states"], dtype=np.float64)
+    states = np.asarray(runs.read_trajectory(run_dir, core)["states"], dtype=np.float64)
     check(states.ndim == 2 and states.shape[1] == core.state_dim,
           f"posthoc run {str(run_dir)!r}: states must be [T+1, {core.state_dim}], got {states.shape}",
           FlatplayError)

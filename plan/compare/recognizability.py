@@ -44,8 +44,9 @@ import yaml
 from matplotlib.figure import Figure
 
 from flatplay import atomic
-from flatplay.errors import ConfigError, FlatplayError, check
+from flatplay.errors import ConfigError, FlatplayError, check, check_input
 from flatplay.scorers import BUILTIN_DIR
+from flatplay import runs
 from plan import rundir
 from plan.cli import main as plan_main, parse_seeds
 from plan.compare.agreement import FOOLED_PROB, agreement_table, runs_markdown, table_markdown
@@ -146,7 +147,7 @@ def study_from_dict(data: Any) -> Study:
 def read_study(path: str | Path) -> Study:
     """The study config file (YAML)."""
     file = Path(path)
-    check(file.is_file(), f"--config {str(path)!r} does not exist")
+    check_input(file, "--config", exc=ConfigError)
     try:
         data = yaml.safe_load(file.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError):
@@ -223,7 +224,7 @@ def run_dirs(seeds: list[int], env: EnvStudy, model: ModelRun, out: Path) -> lis
     """The model's run directories, one per seed (each must have finished)."""
     dirs = [model_dir(out, env, model) / f"seed_{s}" for s in seeds]
     for d in dirs:
-        check((d / rundir.SUMMARY).is_file(), f"run {str(d)!r} has not finished (play it: drop --no-play)",
+        check((d / runs.SUMMARY).is_file(), f"run {str(d)!r} has not finished (play it: drop --no-play)",
               FlatplayError)
     return dirs
 
@@ -237,7 +238,7 @@ def env_document(study: Study, env: EnvStudy, out: Path, seeds: list[int] | None
     seconds = 0.0
     for _, dirs in groups:
         for d in dirs:
-            seconds += float(json.loads((d / rundir.SUMMARY).read_text(encoding="utf-8")).get("seconds") or 0.0)
+            seconds += float(json.loads((d / runs.SUMMARY).read_text(encoding="utf-8")).get("seconds") or 0.0)
     first = groups[0][1][0]
     cfg = rundir.read_config(first)
     return {"env": env.name, "title": env.title or env.name, "plan": env.plan, "overrides": env.overrides,
@@ -266,9 +267,8 @@ def caption(row: dict[str, Any]) -> tuple[str, str]:
 
 def final_image(run_dir: str | Path) -> np.ndarray:
     """The render of a run's final state (from its trajectory, drawn by its env core)."""
-    cfg = rundir.read_config(run_dir)
-    core = rundir.core_of(cfg, Path(run_dir) / rundir.CONFIG)
-    states = rundir.read_trajectory(run_dir)["states"]
+    core = runs.run_core(run_dir)
+    states = runs.read_trajectory(run_dir, core)["states"]
     return core.render(np.asarray(states[-1:], dtype=np.float64))[0]
 
 

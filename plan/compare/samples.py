@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from flatplay.envs import make_core
-from flatplay.errors import FlatplayError, check
+from flatplay.errors import FlatplayError, check, check_input
 from flatplay.images import read_image
 
 
@@ -186,7 +186,7 @@ def load_image_folder(path: str | Path, kind: str, size: tuple[int, int], name: 
     check(kind in ("true_positive", "adversarial"),
           f"image set kind must be 'true_positive' or 'adversarial', got {kind!r}")
     root = Path(path)
-    check(root.is_dir(), f"image folder {str(root)!r} does not exist", FlatplayError)
+    check_input(root, "image folder", "folder")
     files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
     check(len(files) > 0, f"image folder {str(root)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})",
           FlatplayError)

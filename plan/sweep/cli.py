@@ -25,7 +25,8 @@ from typing import Any, Optional, Union
 import yaml
 
 from flatplay import atomic, short
-from flatplay.errors import ConfigError, FlatplayError
+from flatplay.errors import ConfigError, FlatplayError, check_config_files
+from flatplay.runs import read_config_data
 from plan.cli import config_path
 from plan.sweep import results as R
 from plan.sweep.config import Axis, Bootstrap, RankKey, Resources, Search, SweepConfig, to_dict, validate
@@ -101,6 +102,7 @@ def _build(cls, data: Any, where: str):
 
 def parse(argv: list[str]) -> tuple[SweepConfig, Any]:
     """Parse ``flatplay sweep`` arguments into (SweepConfig, namespace); one-line errors."""
+    check_config_files(argv, holds="base, axes, seeds, metrics, ...")
     parser = make_parser()
     try:
         ns = parser.parse_args(argv)
@@ -165,6 +167,7 @@ def run_sweep(cfg: SweepConfig, out: Path, *, executor: str = "local", address: 
               progress: bool = True, plots: bool = True) -> int:
     """Run every (setting, seed) not finished yet, then write the results. 0: every run finished,
     1: some failed (recorded in sweep.csv). Refuses a bad sweep before the first run."""
+    atomic.check_output_folder(out, "--out")  # a place a sweep directory can be, before any work
     settings = expand(cfg)
     seeds = cfg.seed_list()
     plan_configs = resolve_settings(cfg, settings, out.name)
@@ -271,7 +274,7 @@ def _finished(runs: list[Run], plan_configs: dict[str, dict[str, Any]], resume: 
     for i, run in enumerate(runs):
         if not (run.dir / SUMMARY).exists():
             continue
-        saved = yaml.safe_load((run.dir / "config.yaml").read_text(encoding="utf-8"))
+        saved = read_config_data(run.dir)
         diff = _first_difference(_untracked(_with_seed(plan_configs[run.setting.id], run.seed)), _untracked(saved))
         if diff is not None:
             raise FlatplayError(f"--resume: {run.dir} was run with a different config ({diff} differs); "

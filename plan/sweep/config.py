@@ -31,6 +31,8 @@ from typing import Any, Literal, Optional, Union
 from flatplay.errors import ConfigError, check
 from plan.cli import parse_seeds
 
+MAX_RUNS = 100_000  # (settings x seeds) of one sweep, checked before a setting is drawn (as plan.cli.MAX_SEEDS)
+
 # metric name -> dotted path into summary.json. Any other dotted path whose first part is one of
 # SUMMARY_ROOTS also works (e.g. terms.closeness, judge.verdict: whatever a judge writes).
 METRICS: dict[str, str] = {
@@ -195,10 +197,15 @@ def validate(cfg: SweepConfig) -> None:
         check(key not in RESERVED_KEYS, f"overrides: {key} is set by seeds; remove it")
     if cfg.search.kind == "grid":
         check(cfg.search.count == 0, f"search.count is for random/quasi search, got {cfg.search.count} with grid")
+        settings = math.prod(len(a.values or ()) for a in cfg.axes)
     else:
         check(cfg.search.count >= 1, f"search.count must be >= 1 for {cfg.search.kind} search, got {cfg.search.count}")
         check(bool(cfg.axes), f"search.kind {cfg.search.kind} needs at least one axis")
+        settings = cfg.search.count
     check(bool(cfg.seed_list()), "seeds: give at least one seed")
+    n_runs = settings * len(cfg.seed_list())  # sized before anything is drawn
+    check(n_runs <= MAX_RUNS, f"the sweep names {n_runs} runs ({settings} settings x {len(cfg.seed_list())} seeds), "
+                              f"more than the {MAX_RUNS} one sweep may run; lower search.count, the axes or the seeds")
     check(bool(cfg.metrics), "metrics: give at least one metric (e.g. reached)")
     for name in cfg.metrics:
         root = metric_path(name).split(".", 1)[0]

@@ -12,6 +12,7 @@ file name become ``_``; an id longer than :data:`MAX_ID` keeps its start and get
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -21,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from flatplay.envs import make_core
-from flatplay.errors import ConfigError
+from flatplay.errors import ConfigError, check, check_config_file, check_input
 from plan.cli import parse
 from plan.config import to_dict
 from plan.sweep.config import Axis, SweepConfig, axis_keys, format_value, value_label
@@ -149,8 +150,11 @@ def resolve_settings(cfg: SweepConfig, settings: list[Setting], sweep_name: str 
     """Every setting's full plan config as plain data (what its runs' config.yaml hold, at the first
     seed). Refuses (one line naming the setting) a setting whose plan config does not parse or
     validate, or whose environment parameters the env core refuses, before any run starts."""
-    if not Path(cfg.base).is_file():
-        raise ConfigError(f"base: plan config {cfg.base} does not exist")
+    check_input(cfg.base, "base: plan config", exc=ConfigError)
+    data = check_config_file(cfg.base, "base:", holds="env, reward, planner, run")
+    sweep_keys = [f.name for f in dataclasses.fields(SweepConfig) if f.name in data]
+    check(not sweep_keys, f"base: {cfg.base} is a sweep config (it has {sweep_keys[0] if sweep_keys else ''}:), "
+                          f"not a plan config; base must name a plan YAML (configs/plan/*.yaml)")
     seed = cfg.seed_list()[0]
     resolved = {}
     for s in settings:

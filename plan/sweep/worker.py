@@ -20,9 +20,8 @@ from typing import Any
 from threadpoolctl import threadpool_limits
 
 from flatplay.errors import FlatplayError
+from flatplay.runs import SUMMARY
 from plan.cli import main as plan_main
-
-SUMMARY = "summary.json"
 
 
 def run_trial(argv: list[str], out: str, threads: int = 1) -> dict[str, Any]:

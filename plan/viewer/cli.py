@@ -9,6 +9,7 @@ no runs, an ``--out`` that is a file) is one line and exit 2.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from flatplay.errors import ConfigError
@@ -37,5 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.dirs:
         raise ConfigError("give at least one DIR: a run directory, a --seeds folder, a sweep or a compare output")
     result = build_site(args.dirs, Path(args.out), title=args.title)
+    for run, problem in result["problems"]:  # damaged files are shown on the pages, and said here
+        print(f"flatplay view: note: run {run}: {problem}", file=sys.stderr)
     print(f"flatplay view: {describe(result)} in {result['index']} (open it in a browser)")
     return 0

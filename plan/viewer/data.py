@@ -16,8 +16,6 @@ import re
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from plan.viewer.discover import Run
 
 # fields shown first (in this order) in the sort/filter menus; the rest follow alphabetically
@@ -32,27 +30,6 @@ def read_json(path: Path) -> Any:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         return None
-
-
-def read_steps(path: Path) -> list[dict[str, Any]]:
-    """The records of steps.jsonl; a partial last line (a run still writing) is skipped."""
-    if not path.is_file():
-        return []
-    records = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-    return [r for r in records if isinstance(r, dict)]
-
-
-def read_config(path: Path) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError):
-        return {}
-    return data if isinstance(data, dict) else {}
 
 
 # --- absolute paths ---------------------------------------------------------------------------------

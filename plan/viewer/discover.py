@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flatplay.errors import ConfigError
+from flatplay.runs import SUMMARY, is_run_dir
 
 SITE_MARKER = ".flatplay-view"  # written into every site; a folder holding it is never read as input
 MAX_DEPTH = 6
@@ -64,13 +65,14 @@ class Found:
     runs: list[Run] = field(default_factory=list)
     groups: list[Group] = field(default_factory=list)
     compares: list[Compare] = field(default_factory=list)
+    problems: list[tuple[str, str]] = field(default_factory=list)  # (run name, what could not be read)
 
     def empty(self) -> bool:
         return not (self.runs or self.compares)
 
 
 def is_run(d: Path) -> bool:
-    return (d / "config.yaml").is_file() and ((d / "summary.json").is_file() or (d / "steps.jsonl").is_file())
+    return is_run_dir(d)
 
 
 def is_compare(d: Path) -> bool:
@@ -114,7 +116,7 @@ def _walk(d: Path, label: str, found: Found, group: Group | None, depth: int, sk
     if is_site(d):
         return
     if is_run(d):
-        run = Run(path=d, label=label, complete=(d / "summary.json").is_file())
+        run = Run(path=d, label=label, complete=(d / SUMMARY).is_file())
         m = SEED_DIR.match(d.name)
         if m:
             run.seed = int(m.group(1))

@@ -1,5 +1,6 @@
 """Per-step images of a run for the step slider: every state of ``trajectory.npz`` (or of
-``resume.npz`` for a run that has not finished) rendered with the env core of its config and packed
+``resume.npz`` for a run that has not finished; :func:`flatplay.runs.read_states`) rendered with the
+env core of its config and packed
 into one sprite sheet ``frames.png`` (one file per run instead of one per step keeps a site of
 hundreds of runs small and quick to copy).
 
@@ -19,28 +20,10 @@ import numpy as np
 from PIL import Image
 
 from flatplay import atomic
-from flatplay.envs import make_core
-from flatplay.errors import FlatplayError
 
 MAX_FRAMES = 1024
 MAX_SIDE = 8192
 CHUNK = 64
-
-
-def load_states(run_dir: Path) -> np.ndarray | None:
-    """``states [T+1, D]`` of a run: trajectory.npz, else the resume state's history."""
-    for name in ("trajectory.npz", "resume.npz"):
-        path = run_dir / name
-        if path.is_file():
-            try:
-                with np.load(path, allow_pickle=False) as data:
-                    if "states" in data.files:
-                        states = np.asarray(data["states"], dtype=np.float64)
-                        if states.ndim == 2 and len(states):
-                            return states
-            except (OSError, ValueError):
-                continue
-    return None
 
 
 def frame_indices(n_states: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
@@ -50,17 +33,13 @@ def frame_indices(n_states: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     return np.unique(np.linspace(0, n_states - 1, max_frames).round().astype(int))
 
 
-def write_frames(path: Path, config: dict[str, Any], states: np.ndarray) -> dict[str, Any]:
-    """Render ``states`` with the config's env core into the sprite sheet ``path``.
+def write_frames(path: Path, core: Any, states: np.ndarray) -> dict[str, Any]:
+    """Render ``states`` (read and checked by :func:`flatplay.runs.read_states`) with the run's env
+    core into the sprite sheet ``path``.
 
     Returns the layout the run page's script reads: ``{"file", "cols", "rows", "tile": [w, h],
-    "steps": [state index of each tile]}``. Raises :class:`FlatplayError` when the config's env
-    cannot be built here (its message says why).
+    "steps": [state index of each tile]}``.
     """
-    env = config.get("env") or {}
-    if not env.get("name"):
-        raise FlatplayError("config.yaml has no env.name")
-    core = make_core(env["name"], **(env.get("params") or {}))
     idx = frame_indices(len(states))
     cols = int(math.ceil(math.sqrt(len(idx))))
     rows = int(math.ceil(len(idx) / cols))

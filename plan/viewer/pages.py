@@ -74,6 +74,9 @@ def card(run: dict[str, Any]) -> str:
         facts.append(("seed", f["seed"]))
     if f.get("status") != "finished":
         facts.append(("status", f.get("status")))
+    if run.get("problems"):
+        n = len(run["problems"])
+        facts.append(("unreadable", f"{n} file{'s' if n != 1 else ''} (see the run page)"))
     look = " pixelated" if run.get("pixelated") else ""
     thumbs = (_img(run.get("final"), f"final state of {name}", "final" + look, size=run.get("thumb"))
               + _img(run.get("animation"), f"animation of {name}", "anim" + look, size=run.get("thumb")))
@@ -139,8 +142,11 @@ def run_page(run: dict[str, Any], prev: dict[str, Any] | None, nxt: dict[str, An
     steps = run["steps"]
     n_steps = run["n_steps"]
     frames = run.get("frames")
-    body = [f'<nav aria-label="runs" class="crumbs">{" · ".join(nav)}</nav>', f"<h1>{escape(name)}</h1>",
-            _dl(facts)]
+    body = [f'<nav aria-label="runs" class="crumbs">{" · ".join(nav)}</nav>', f"<h1>{escape(name)}</h1>"]
+    if run.get("problems"):
+        items = "".join(f"<li>{escape(p)}</li>" for p in run["problems"])
+        body.append(f'<section class="problems" role="alert"><h2>Could not be read</h2><ul>{items}</ul></section>')
+    body.append(_dl(facts))
     if n_steps is not None:
         player = ['<section aria-labelledby="steps-h" class="player"><h2 id="steps-h">Steps</h2><div class="row">']
         if frames:

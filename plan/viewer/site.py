@@ -26,21 +26,24 @@ from typing import Any
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from flatplay import atomic
+from flatplay import atomic, runs as R
 from flatplay.errors import ConfigError, FlatplayError
+from flatplay.images import read_image
 from plan.viewer import data as D
 from plan.viewer import pages
 from plan.viewer.discover import SITE_MARKER, Found, discover
-from plan.viewer.frames import load_states, write_frames
+from plan.viewer.frames import write_frames
 
 STATIC = Path(__file__).resolve().parent / "static"
 ASSETS = ("viewer.css", "grid.js", "run.js", "table.js")
 THUMB = 120  # grid thumbnail height in CSS pixels (viewer.css .thumbs)
-RUN_FILES = {"final": "final.png", "animation": "animation.gif", "rewards": "rewards.png"}
+RUN_FILES = {"final": R.FINAL, "animation": R.ANIMATION, "rewards": R.REWARDS}
 
 
 def check_out(out: Path) -> None:
-    """Refuse an ``--out`` that cannot become a site (one line)."""
+    """Refuse an ``--out`` that cannot become a site (one line): a place no folder can be made
+    (:func:`flatplay.atomic.check_output_folder`), a file, a folder of other files."""
+    atomic.check_output_folder(out, what="--out")
     if out.is_file() or (out.exists() and not out.is_dir()):
         raise ConfigError(f"--out {out} is a file; give a folder for the site")
     if out.is_dir() and any(out.iterdir()) and not (out / SITE_MARKER).is_file():
@@ -62,7 +65,7 @@ def build_site(dirs: list[str | Path], out: str | Path, title: str = "flatplay r
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return {"runs": len(found.runs), "groups": len(found.groups), "compares": len(found.compares),
-            "index": out / "index.html"}
+            "index": out / "index.html", "problems": found.problems}
 
 
 def _swap(tmp: Path, out: Path) -> None:
@@ -116,6 +119,7 @@ def _write(found: Found, site: Path, title: str) -> None:
         _write_run_files(run.path, d, entry)
         html = pages.run_page(entry, runs[k - 1] if k else None, runs[k + 1] if k + 1 < len(runs) else None)
         atomic.write_text(d / "index.html", html)
+    found.problems = [(e["fields"]["name"], p) for e in runs for p in e["problems"]]
     for entry in runs:  # the grid's paths are relative to the site root
         for key in RUN_FILES:
             if entry.get(key):
@@ -127,42 +131,55 @@ def _write(found: Found, site: Path, title: str) -> None:
                                            "groups": len(groups), "compares": len(compares)})
 
 
+def _attempt(problems: list[str], read, *args, default: Any = None, **kwargs) -> Any:
+    """``read(*args, **kwargs)``, or ``default`` with the reader's one-line refusal added to ``problems``
+    (a damaged file is shown on the run's page, not rendered as if fine)."""
+    try:
+        return read(*args, **kwargs)
+    except FlatplayError as e:
+        problems.append(D.shorten_path(str(e)))
+        return default
+
+
 def _run_entry(run) -> dict[str, Any]:
-    summary = D.read_json(run.path / "summary.json")
-    summary = summary if isinstance(summary, dict) else None
-    steps = D.read_steps(run.path / "steps.jsonl")
-    config = D.read_config(run.path / "config.yaml")
+    """A run's fields, steps and config, each read by :mod:`flatplay.runs` (``problems``: what could
+    not be read)."""
+    problems: list[str] = []
+    summary = _attempt(problems, R.read_summary, run.path)
+    steps = _attempt(problems, R.read_steps, run.path / R.STEPS, True, default=[])
+    config = _attempt(problems, R.read_config_data, run.path, default={})
     fields = D.run_fields(run, summary, steps, config)
     judge = D.judge_text(summary)
     return {"id": run.id, "href": f"runs/{run.id}/index.html", "fields": fields,
             "judge": D.shorten_path(judge) if judge else None,
-            "steps": D.step_rows(steps), "_config": config}
+            "steps": D.step_rows(steps), "_config": config, "problems": problems}
 
 
 def _write_run_files(src: Path, d: Path, entry: dict[str, Any]) -> None:
     """Copy the run's images into the site, render its step frames and note what is there."""
+    problems = entry["problems"]
     for key, name in RUN_FILES.items():
-        entry[key] = name if _copy(src / name, d / name) else None
+        ok = (src / name).is_file() and _attempt(problems, read_image, src / name, what=name) is not None
+        entry[key] = name if ok and _copy(src / name, d / name) else None
     if entry.get("final"):
-        size = _image_size(d / "final.png")
+        size = _image_size(d / R.FINAL)
         if size:  # thumbnails keep their aspect ratio at a fixed height
             entry["thumb"] = (int(round(THUMB * size[0] / max(size[1], 1))), THUMB)
             entry["pixelated"] = size[1] < THUMB  # blocky when enlarged, smooth when shrunk
-    config = D.read_config(src / "config.yaml")
+    config = _attempt([], R.read_config_data, src, default={})  # its problem is noted already
     text = yaml.safe_dump(D.sanitize(config), sort_keys=False) if config else ""
     entry["config_text"] = text or "(config.yaml could not be read)"
-    states = load_states(src)
+    core = _attempt(problems, R.core_of, config, src / R.CONFIG) if config else None
+    states = _attempt(problems, R.read_states, src, core) if core is not None else None
     last_step = max((int(r.get("step", 0)) for r in entry["steps"]), default=0)
     entry["n_steps"] = max(len(states) - 1 if states is not None else 0, last_step) \
         if (states is not None or entry["steps"]) else None
     entry["frames"] = None
     if states is None:
-        entry["frames_note"] = "no trajectory.npz: per-step images are not available"
+        entry["frames_note"] = ("per-step images are not available (see the problems above)" if problems
+                                else "no trajectory.npz: per-step images are not available")
         return
-    try:
-        entry["frames"] = write_frames(d / "frames.png", config, states)
-    except (FlatplayError, TypeError, ValueError) as e:  # an env this installation cannot build
-        entry["frames_note"] = D.shorten_path(f"per-step images are not available: {e}")
+    entry["frames"] = write_frames(d / "frames.png", core, states)
 
 
 def _read_csv(path: Path) -> list[dict[str, Any]]:
