@@ -69,17 +69,29 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     play_all(cfg, out, None, title="demo", overwrite=True)  # the demo always starts afresh
     summary = json.loads((out / SUMMARY).read_text())
-    print(f"flatplay demo: made {summary.get('top_class')!r} (p = {summary.get('top_prob', 0):.3f}) "
-          f"in {time.perf_counter() - t0:.0f} s; {verdict_line(summary.get('judge'))}; "
+    top = summary.get("top_class")
+    print(f"flatplay demo: the reward model made {top!r} (p = {summary.get('top_prob', 0):.3f}) "
+          f"in {time.perf_counter() - t0:.0f} s; {verdict_line(summary.get('judge'), top)}; "
           f"see {out / 'final.png'} and {out / 'animation.gif'}")
     return 0
 
 
-def verdict_line(verdict: dict | None) -> str:
-    """What the independent judge (flatplay.judges) says of the final state, in words."""
+def verdict_line(verdict: dict | None, top_class: str | None = None) -> str:
+    """What the independent judge (flatplay.judges) saw in the final state, in words a newcomer reads
+    right: its best guess and that guess's score against its threshold, then whether that confirms
+    the reward model's ``top_class`` ("the judge recognizes nothing: its best guess is '3' at score
+    0.43, below its threshold 0.58, so it does not confirm '9'")."""
     if not verdict:
         return "no judge for this env"
-    seen = "recognizes" if verdict.get("recognized") else "does not recognize"
-    agreed = {True: "agreed", False: "not agreed"}.get(verdict.get("agreed"), "no top class")
-    return (f"the judge {seen} it as {verdict.get('category')!r} (score {verdict.get('score', 0):.2f}, "
-            f"threshold {verdict.get('threshold', 0):.2f}): {agreed}")
+    guess, score, threshold = verdict.get("category"), verdict.get("score") or 0.0, verdict.get("threshold")
+    if threshold is None:
+        return f"the judge has no threshold here (not calibrated); its best guess is {guess!r} at score {score:.2f}"
+    if not verdict.get("recognized"):
+        seen = f"the judge recognizes nothing: its best guess is {guess!r} at score {score:.2f}, below its " \
+               f"threshold {threshold:.2f}"
+        return seen + (f", so it does not confirm {top_class!r}" if top_class is not None else "")
+    seen = f"the judge recognizes {guess!r} (score {score:.2f}, at or above its threshold {threshold:.2f})"
+    if top_class is None or verdict.get("agreed") is None:
+        return seen
+    return seen + (": it agrees with the reward model" if verdict.get("agreed") else
+                   f": it disagrees with the reward model's {top_class!r}")

@@ -197,7 +197,7 @@ def test_demo_writes_a_full_run_directory(tmp_path, tiny_flatnet_export, capsys)
     for name in OUTPUTS:
         assert (out / name).is_file(), name
     assert json.loads((out / "summary.json").read_text())["steps"] == 1
-    assert "flatplay demo: made" in capsys.readouterr().out
+    assert "flatplay demo: the reward model made" in capsys.readouterr().out
     assert flatplay_main(["demo", "--out", str(out), "--steps", "0"]) == 2  # one-line refusal, exit 2
     assert flatplay_main(["demo", "--out", str(out), "--resume"]) == 2  # only dotted config overrides pass on
 

@@ -97,6 +97,16 @@ class LocalExecutor:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+def ray_module():
+    """``ray``, or one line saying how to install it (an extra: the demo's setup leaves it out)."""
+    try:
+        import ray
+    except ImportError:
+        raise FlatplayError("--executor ray needs Ray, which is not installed here: pip install -e '.[ray]' "
+                            "(or bash scripts/setup.sh dev)") from None
+    return ray
+
+
 class RayExecutor:
     """Ray tasks with per-task CPUs / GPU fraction and retries on worker death."""
 
@@ -116,7 +126,7 @@ class RayExecutor:
 
     def _init(self) -> bool:
         """Connect to (or start) Ray; True when this call started it (and should shut it down)."""
-        import ray
+        ray = ray_module()
 
         if ray.is_initialized():
             return False
@@ -136,7 +146,7 @@ class RayExecutor:
                                     f"{have:g} {name}s in all")
 
     def run(self, tasks: list[Task], on_done: OnDone) -> None:
-        import ray
+        ray = ray_module()
         from ray.exceptions import RayError, RayTaskError
 
         from plan.sweep.worker import run_trial
