@@ -203,3 +203,65 @@ def move_group(state: np.ndarray, rng: np.random.Generator, pieces, max_tries: i
         if not len(others) or not geo.overlaps(verts[group][:, None], verts[others][None]).any():
             break
     return out
+
+
+def nudge_pieces(state: np.ndarray, rng: np.random.Generator, pieces, shift: np.ndarray, turn: np.ndarray,
+                 max_tries: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The figure with each piece of ``pieces`` moved off its slot by about ``shift[k]`` canvas units
+    in a random direction and turned by up to ``turn[k]`` (units of pi): a figure on its way to
+    being assembled, or one a hand placed imprecisely. Every nudge keeps the state valid (inside the
+    canvas, overlapping no other piece): a nudge that is not is halved, up to ``max_tries`` times,
+    and otherwise dropped (the piece stays in its slot).
+
+    Returns ``(state, errors [7])``: each piece's mean corner distance from its slot (canvas units;
+    0 for the pieces left in place), the measure of how far the figure is from assembled that
+    ``ClipRendersDataModule``'s graded targets are made of.
+    """
+    out = np.array(state, dtype=np.float64)
+    poses = out[:28].reshape(7, 4)
+    slots = geo.piece_vertices(poses.copy())
+    errors = np.zeros(7)
+    for k, p in enumerate(np.atleast_1d(np.asarray(pieces, dtype=np.int64))):
+        others = np.delete(np.arange(7), p)
+        angle = rng.uniform(0.0, 2.0 * math.pi)
+        step = np.array([math.cos(angle), math.sin(angle)]) * float(shift[k])
+        rot = rng.uniform(-1.0, 1.0) * float(turn[k])
+        for _ in range(max_tries):
+            cand = poses[p].copy()
+            cand[:2] += step
+            cand[2] = (cand[2] + rot) % 2.0
+            verts = geo.transform(geo.BASE_SHAPES[p], cand)
+            if geo.inside_box(verts, (0.0, 0.0, 1.0, 1.0)).all() and not geo.overlaps(
+                    verts[None], geo.transform(geo.BASE_SHAPES[others], poses[others])).any():
+                poses[p] = cand
+                real = geo.REAL_VERTEX[p]
+                errors[p] = float(np.linalg.norm(verts[real] - slots[p][real], axis=-1).mean())
+                break
+            step, rot = step / 2.0, rot / 2.0
+    out[:28] = poses.reshape(-1)
+    return out, errors
+
+
+def nudged_figures(states: np.ndarray, rng: np.random.Generator, n: int, min_shift: float, max_shift: float,
+                   max_turn: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` figures on their way to being assembled: ``(pick [n], states [n, D], errors [n, 7])``.
+    Each is ``states[pick[i]]`` with ``k`` of 1..7 random pieces nudged (:func:`nudge_pieces`) by
+    distances drawn log-uniformly from ``[min_shift, max_shift]`` canvas units and turned by up to
+    ``max_turn`` (units of pi) times the distance over ``max_shift``."""
+    pick = rng.integers(0, len(states), n)
+    out, errors = np.array(states[pick], dtype=np.float64), np.zeros((n, 7))
+    lo, hi = math.log(min_shift), math.log(max_shift)
+    for i in range(n):
+        k = int(rng.integers(1, 8))
+        pieces = rng.choice(7, size=k, replace=False)
+        shift = np.exp(rng.uniform(lo, hi, size=k))
+        turn = max_turn * rng.uniform(0.0, 1.0, size=k) * shift / max_shift
+        out[i], errors[i] = nudge_pieces(out[i], rng, pieces, shift, turn)
+    return pick, out, errors
+
+
+def assembly_weight(errors: np.ndarray, sigma: float) -> np.ndarray:
+    """How assembled a figure is (errors ``[..., 7]`` -> ``[...]``), in [0, 1]: the area share of its pieces, each counted with
+    ``exp(-(e / sigma)^2)`` for its corner error ``e`` (:func:`nudge_pieces`): 1 for the figure,
+    falling smoothly as pieces leave their slots, 0 when none is near."""
+    return (piece_area_fractions() * np.exp(-(np.asarray(errors) / sigma) ** 2)).sum(-1)

@@ -60,12 +60,30 @@ def test_group_summary_by_hand():
     assert (g["n"], g["n_agreed"], g["n_fooled"]) == (4, 2, 1)
     assert g["agreement"]["mean"] == pytest.approx(0.5) and g["fooled"]["mean"] == pytest.approx(0.25)
     assert g["top_prob"]["mean"] == pytest.approx(0.8) and g["judge_score"]["mean"] == pytest.approx(0.5)
-    for name in A.MEASURES:
+    assert set(A.measures(rows)) == set(A.MEASURES) - set(A.OPTIONAL)  # rows without RaIR / compactness
+    assert "rair" not in g and "compactness" not in g
+    for name in A.measures(rows):
         assert g[name]["lo"] <= g[name]["mean"] <= g[name]["hi"] and g[name]["n"] == 4
     # the interval of a 0/1 rate stays inside [0, 1]
     assert 0.0 <= g["agreement"]["lo"] and g["agreement"]["hi"] <= 1.0
     with pytest.raises(Exception, match="no runs"):
         A.group_summary("empty", [], BOOT)
+
+
+def test_rair_and_compactness_are_averaged_and_paired_where_every_run_has_them():
+    rows = [{**row(0, True, 0.9, 0.7), "rair": -0.5, "compactness": 1.5},
+            {**row(1, False, 0.9, 0.3), "rair": -0.7, "compactness": 6.5}]
+    g = A.group_summary("m", rows, BOOT)
+    assert g["rair"]["mean"] == pytest.approx(-0.6) and g["compactness"]["mean"] == pytest.approx(4.0)
+    other = [{**row(0, True, 0.9, 0.7), "rair": -0.4, "compactness": 1.0},
+             {**row(1, False, 0.9, 0.3), "rair": -0.2, "compactness": 2.5}]
+    d = A.paired_difference(rows, other, BOOT)
+    assert d["rair"]["mean"] == pytest.approx(0.3) and d["compactness"]["mean"] == pytest.approx(-2.25)
+    # a group whose runs lack a measure shows none of it, and the table leaves the column out
+    plain = A.group_summary("p", [row(0, True, 0.9, 0.7)], BOOT)
+    doc = {"fooled_prob": 0.9, "bootstrap": {"n": 10, "level": 0.95}, "groups": [g, plain], "differences": []}
+    assert "compactness" not in A.table_markdown(doc)
+    assert "compactness" in A.table_markdown({**doc, "groups": [g]})
 
 
 def test_paired_difference_matches_seeds():

@@ -120,3 +120,65 @@ def test_flatnet_fast_path_on_shapegrid_renders_is_the_cell_coverage():
     np.testing.assert_allclose(fast[:, 0].numpy(), expected, atol=1e-6)
     grey = imgs[..., 0]  # [N, h, w] grey input takes the same path
     np.testing.assert_allclose(to_flatnet_tensor(grey, 28, [0.5], [0.5]).numpy(), fast.numpy(), atol=0)
+
+
+# --- the content crop (issue 20): the model's window follows the pieces ------------------------------
+def test_content_boxes_by_hand():
+    from flatplay.scorers.preprocess import content_boxes
+
+    images = np.full((3, 100, 100, 3), 255, np.uint8)
+    images[0, 40:50, 20:40] = 0          # a 20 x 10 block: box centred on it, side max(50, 1.2 * 20)
+    images[1, 0:100, 45:55, 1] = 10      # a full-height bar: side 1.2 * 100 = 120, reaching outside
+    boxes = content_boxes(images, min_side=0.5, margin=0.1)
+    assert boxes[0].tolist() == [5, 20, 55, 70]       # centre (29.5, 44.5) -> [5, 55) x [20, 70)
+    assert boxes[1].tolist() == [-10, -10, 110, 110]
+    assert boxes[2].tolist() == [0, 0, 100, 100]      # nothing drawn: the whole image
+
+
+def test_content_crop_is_translation_invariant_and_pads_with_the_background():
+    from flatplay.scorers.preprocess import content_crop
+
+    img = np.full((2, 224, 224, 3), 255, np.uint8)
+    cv2.fillConvexPoly(img[0], np.array([[30, 30], [70, 30], [30, 90]]), (200, 10, 10))
+    img[1] = np.roll(img[0], (100, 90), axis=(0, 1))  # the same drawing elsewhere
+    a, b = content_crop(img, 64, min_side=0.5, margin=0.1)
+    assert a.shape == (64, 64, 3) and np.array_equal(a, b)
+    edge = np.full((1, 224, 224, 3), 255, np.uint8)
+    edge[0, 0:20, 0:20] = 0  # in the corner: the window reaches outside, which is white
+    out = content_crop(edge, 64, min_side=0.5, margin=0.1)[0]
+    assert (out[0, 0] == 255).all() and (out[32, 32] == 0).all()
+
+
+def test_bad_crop_specs_are_one_line():
+    from flatplay.scorers.preprocess import check_crop
+
+    assert check_crop(None) is None
+    assert check_crop({"min_side": 1, "margin": 0}) == {"min_side": 1.0, "margin": 0.0}
+    for bad in ({"min_side": 0, "margin": 0.1}, {"min_side": 0.5}, {"min_side": 0.5, "margin": -1}, [0.5, 0.1], "x"):
+        with pytest.raises(ConfigError, match="min_side"):
+            check_crop(bad)
+
+
+def test_a_cropping_clip_checkpoint_scores_what_it_trained_on(tmp_path):
+    """Metadata ``crop`` travels with the weights: the scorer crops exactly as the DataModule did."""
+    from flatplay.scorers import load_scorer
+    from flatplay.scorers.preprocess import content_crop
+    from helpers_clip import make_tiny_clip_dir
+    from train.datamodules import ClipRendersDataModule
+    from train.clip_module import ClipFinetuneModule
+    from flatplay.scorers.checkpoint import save_export
+
+    spec = make_tiny_clip_dir(tmp_path / "clip", image_size=32)
+    dm = ClipRendersDataModule(labelled="figures", env="tangram", random_size=4, val_random=2, image_size=32,
+                               figure_augmentations=1, crop={"min_side": 0.5, "margin": 0.1})
+    module = ClipFinetuneModule(model=spec, prefix="a tangram of a ")
+    module.categories, module.render, module.crop = dm.categories, dm.metadata()["render"], dm.metadata()["crop"]
+    path = save_export(tmp_path / "m.safetensors", module.net.state_dict(), module.scorer_metadata())
+    scorer = load_scorer(str(path))
+    assert scorer.meta["crop"] == {"min_side": 0.5, "margin": 0.1}
+    renders = dm.core.render(dm.core.reset(np.random.default_rng(0), 3))
+    cropped = content_crop(renders, 32, 0.5, 0.1)
+    assert np.array_equal(dm._resize(renders), cropped)  # training's input ...
+    plain = load_scorer(str(path))
+    plain.crop = None  # ... fed to the same weights without a crop of their own
+    assert np.array_equal(scorer.embed_images(renders, dedupe=False), plain.embed_images(cropped, dedupe=False))

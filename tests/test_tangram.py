@@ -353,3 +353,22 @@ def test_objects_focus_and_true_creations_are_core_knowledge():
     assert core.closeness_points(states).shape == (n, 23, 2)
     assert [len(g) for g in core.closeness_groups()] == [3, 3, 3, 3, 3, 4, 4]
     assert [g.tolist() for g in sub.closeness_groups()] == [[0, 1, 2], [3, 4, 5, 6]]
+
+
+def test_compactness_by_hand():
+    """Convex hull area over piece area: the assembled square fills its hull (1), so does one convex
+    piece alone, wherever it lies; loose pieces never do."""
+    from flatplay.figures import figure_state
+
+    core = TangramCore()
+    square = figure_state("square", core)
+    assert core.compactness(square) == pytest.approx(1.0)
+    alone = TangramCore(pieces=[5])  # the square piece: convex, fills its hull wherever it lies
+    assert alone.compactness(alone.reset(np.random.default_rng(1), 5)) == pytest.approx(np.ones(5))
+    random = core.reset(np.random.default_rng(0), 200)
+    c = core.compactness(random)
+    assert c.shape == (200,) and (c > 1.5).all()  # loose pieces never fill their hull
+    shifted = square.copy()
+    shifted[:28].reshape(7, 4)[:, 0] += 0.3  # a rigid move keeps it
+    assert core.compactness(np.stack([square, shifted])) == pytest.approx([1.0, 1.0])
+    assert core.rair_defaults() == {"precision": 28, "entities": "vertices"}

@@ -92,6 +92,7 @@ class ClipFinetuneModule(L.LightningModule):
         self.image_size = int(scorer.input_size[0])
         self.categories: list[str] | None = list(categories) if categories else None
         self.render: dict[str, Any] | None = None
+        self.crop: dict[str, float] | None = None  # the data's content crop (metadata "crop")
         self.training_context: dict[str, Any] = {}  # data and trainer settings, recorded in setup
         self._text_cache: dict[tuple[str, ...], torch.Tensor] = {}
         self._freeze()
@@ -130,6 +131,7 @@ class ClipFinetuneModule(L.LightningModule):
             check(dm.hparams.image_size == self.image_size,
                   f"data.image_size must be the model's input size {self.image_size}, got {dm.hparams.image_size}")
             self.render = dm.metadata().get("render")
+            self.crop = dm.metadata().get("crop")
             check(not getattr(dm, "background", False) or self.hparams.baseline_prompt,
                   "data.background_size > 0 needs model.baseline_prompt (the text its background renders are paired with)")
         check(self.categories is not None, "model.categories must be given when training without a DataModule")
@@ -195,7 +197,8 @@ class ClipFinetuneModule(L.LightningModule):
         return scorer_metadata(
             "openclip", {"model_name": self.model_name, "model_cfg": self.model_cfg}, list(self.categories or []),
             prompts={"prefix": self.hparams.prefix, "suffix": self.hparams.suffix}, render=self.render,
-            normalization={"mean": self.clip_mean, "std": self.clip_std}, train_config=train_config(self))
+            normalization={"mean": self.clip_mean, "std": self.clip_std}, train_config=train_config(self),
+            crop=self.crop)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["flatplay"] = self.scorer_metadata()
@@ -206,6 +209,7 @@ class ClipFinetuneModule(L.LightningModule):
         if meta.get("categories"):
             self.categories = list(meta["categories"])
         self.render = meta.get("render")
+        self.crop = meta.get("crop")
 
 
 def _vision_blocks(visual: torch.nn.Module) -> list[torch.nn.Module]:

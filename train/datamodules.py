@@ -34,11 +34,12 @@ from flatplay.data.scrambled import scrambled_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
-from flatplay.figures import (augment_figure, displace_pieces, figure_bounds, figure_names, figure_state,
-                              jitter_pieces, mirror_figure, move_group, piece_area_fractions, place_figure)
+from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, figure_bounds, figure_names,
+                              figure_state, jitter_pieces, mirror_figure, move_group, nudged_figures,
+                              piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.npz import load_npz
-from flatplay.scorers.preprocess import to_clip_tensor, to_flatnet_tensor
+from flatplay.scorers.preprocess import check_crop, content_crop, to_clip_tensor, to_flatnet_tensor
 from train.resume import SeededShuffle
 
 FLATNET_NORMALIZATION = {"mean": [0.5], "std": [0.5]}
@@ -235,6 +236,16 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             pieces moved); the target is ``w * onehot + (1 - w) * uniform`` with
             ``w = (1 - a) ** partial_power`` and ``a`` the share of the figure's area the ``k`` pieces
             cover. Trained like the random renders (cross-entropy to the target, no entropy term).
+        nudge_size: figures on their way to being assembled, made from the training split
+            (``labelled="figures"``): ``k`` of 1..7 pieces each nudged off its slot by a distance drawn
+            log-uniformly from ``[nudge_min_shift, nudge_max_shift]`` canvas units and turned by up
+            to ``nudge_max_turn`` (units of pi) times that distance over ``nudge_max_shift``, every
+            state valid (:func:`flatplay.figures.nudge_pieces`); the target is
+            ``w * onehot + (1 - w) * uniform`` with ``w = assembly_weight(errors, nudge_sigma) **
+            partial_power`` (:func:`flatplay.figures.assembly_weight`: the area share of the pieces
+            near their slots, each weighted by ``exp(-(e / sigma)^2)`` of its corner error). Unlike
+            the partial figures, whose pieces are either in place or gone, these give a slope: the
+            nearer each piece to its slot, the surer the target.
         heap_size: random arrangements of the reset distribution with 2 to 5 of their pieces heaped
             into one random box of side 0.15 to 0.3 (``labelled="figures"``): clusters of pieces
             that form no figure, with uniform targets like the random renders.
@@ -243,12 +254,16 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             the model pairs it with its ``baseline_prompt`` (the text baseline ``l_b`` of (2.22),
             e.g. "A white canvas"). They are training data only (not in the held-out sets).
         creations_size: how many true creations ``labelled="creations"`` draws.
+        crop: ``{"min_side": s, "margin": m}``: the model sees a square window around what is drawn
+            (:func:`flatplay.scorers.preprocess.content_crop`: at least ``s`` of the render's side,
+            ``m`` of the drawn extent as margin on each side) instead of the whole render, in
+            training as at inference (stored in the checkpoint metadata); None: the whole render.
         negatives: ``.npz`` files of env states (``states [N, D]``, e.g. the reward model's false
             positives in free play: ``flatplay judge RUN_DIR... --false-positives FILE.npz``), each
             state rendered once and given a uniform target like the random renders: hard negatives
             that the planner found, not the reset distribution.
 
-    With ``partial_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
+    With ``partial_size > 0`` or ``nudge_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
     labelled images, uniform for random renders, the mix for partial figures), otherwise class
     indices (-1 for random renders); ``K = len(categories) + 1`` with a background class.
     """
@@ -261,7 +276,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                  mirror: bool = False, max_scale: float = 0.0, piece_jitter: float = 0.0,
                  piece_jitter_rotation: float = 0.0, partial_size: int = 0, partial_max_pieces: int = 3,
                  partial_power: float = 2.0, partial_near: float = 0.1, heap_size: int = 0, background_size: int = 0,
-                 background_pieces: int = 2, negatives: list[str] | None = None):
+                 background_pieces: int = 2, negatives: list[str] | None = None,
+                 crop: dict[str, float] | None = None, nudge_size: int = 0, nudge_min_shift: float = 0.005,
+                 nudge_max_shift: float = 0.25, nudge_max_turn: float = 0.25, nudge_sigma: float = 0.03):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
@@ -275,7 +292,12 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         check(background_size >= 0, f"background_size must be >= 0, got {background_size}")
         check(0 <= background_pieces <= 7, f"background_pieces must lie in 0..7, got {background_pieces}")
         check(heap_size >= 0, f"heap_size must be >= 0, got {heap_size}")
-        for name, value in (("partial_size", partial_size), ("heap_size", heap_size),
+        check(nudge_size >= 0, f"nudge_size must be >= 0, got {nudge_size}")
+        check(0 < nudge_min_shift <= nudge_max_shift, "nudge_min_shift and nudge_max_shift must satisfy "
+              f"0 < min <= max, got {nudge_min_shift}, {nudge_max_shift}")
+        check(nudge_max_turn >= 0 and nudge_sigma > 0,
+              f"nudge_max_turn must be >= 0 and nudge_sigma > 0, got {nudge_max_turn}, {nudge_sigma}")
+        for name, value in (("partial_size", partial_size), ("nudge_size", nudge_size), ("heap_size", heap_size),
                             ("background_size", background_size)):
             check(value == 0 or labelled == "figures", f"{name} needs labelled='figures' (Tangram figures)")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
@@ -284,6 +306,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         check(grid or labelled in ("figures", "creations", "none") or labelled.startswith("folder:"),
               f"labelled must be 'digits', 'mnist:PATH', 'glyphs', 'figures', 'creations', 'folder:PATH' or "
               f"'none', got {labelled!r}")
+        self.crop = check_crop(crop, "data.crop")
         self.core = make_core(env, **(env_params or {}))
         self._negative_states = [self._read_negatives(path) for path in (negatives or [])]
         check(not grid or env == "shapegrid", f"labelled={labelled!r} is drawn on ShapeGridWorld: set env='shapegrid'")
@@ -317,12 +340,18 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
     def metadata(self) -> dict[str, Any]:
         render = None if self.hparams.labelled.startswith("folder:") else {
             "env": self.hparams.env, "params": self.core.params_dict()}
-        return {"categories": list(self.categories), "render": render}
+        meta = {"categories": list(self.categories), "render": render}
+        if self.crop is not None:
+            meta["crop"] = dict(self.crop)
+        return meta
 
     def _resize(self, images: np.ndarray) -> np.ndarray:
         """Renders at the model's input size, resized exactly as the scorer resizes them at inference
-        (:func:`flatplay.scorers.preprocess.to_clip_tensor` with an identity normalisation)."""
+        (:func:`flatplay.scorers.preprocess.to_clip_tensor` with an identity normalisation; first
+        :func:`~flatplay.scorers.preprocess.content_crop` with ``crop``)."""
         s = self.hparams.image_size
+        if self.crop is not None:
+            return content_crop(images, s, **self.crop)
         if images.shape[1:3] == (s, s):
             return images
         if not len(images):
@@ -466,6 +495,19 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             images[parts] = self._render_figures(out[parts], zoom[pick][parts], cores, [keep[i] for i in parts])
         return [torch.from_numpy(images), torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
 
+    def _nudged(self, states: np.ndarray, labels: np.ndarray, zoom: np.ndarray, n: int, seed: int,
+                width: int) -> list[torch.Tensor]:
+        """``[x, soft target [n, width], labelled False]``: figures of ``states`` with pieces nudged
+        off their slots and graded targets (see the class docstring)."""
+        h = self.hparams
+        pick, out, errors = nudged_figures(states, np.random.default_rng(seed), n, h.nudge_min_shift,
+                                           h.nudge_max_shift, h.nudge_max_turn)
+        w = (assembly_weight(errors, h.nudge_sigma) ** h.partial_power).astype(np.float32)
+        targets = np.repeat(((1.0 - w) / width)[:, None], width, axis=1)
+        targets[np.arange(n), labels[pick]] += w
+        images = self._render_figures(out, zoom[pick])
+        return [torch.from_numpy(images), torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
+
     def _heaps(self, n: int, seed: int) -> list[torch.Tensor]:
         """``[x, target -1, labelled False]``: random arrangements with a few pieces heaped together."""
         rng = np.random.default_rng(seed)
@@ -556,10 +598,13 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         if self._negative_states:
             parts_train.append(self._negatives())
         check(parts_train, "ClipRendersDataModule: no training data (labelled='none' and random_size=0)")
-        if h.partial_size:
+        if h.partial_size or h.nudge_size:
             width = self.num_classes + int(self.background)
             parts_train = [_soft(p, width) for p in parts_train]
-            parts_train.append(self._partial(states[tr], labels[tr], zoom[tr], h.partial_size, h.seed + 3, width))
+            if h.partial_size:
+                parts_train.append(self._partial(states[tr], labels[tr], zoom[tr], h.partial_size, h.seed + 3, width))
+            if h.nudge_size:
+                parts_train.append(self._nudged(states[tr], labels[tr], zoom[tr], h.nudge_size, h.seed + 6, width))
         self._tensors = {"train": _cat(parts_train), "val_fp": self._random(h.val_random, h.seed + 2)}
         if val_tp is not None:
             self._tensors["val_tp"] = val_tp

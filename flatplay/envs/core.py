@@ -102,6 +102,12 @@ class EnvCore(abc.ABC):
     def entities(self, states: np.ndarray) -> np.ndarray:
         """Entity coordinates ``[..., n, d]`` for RaIR (2.25)-(2.28)."""
 
+    def rair_defaults(self) -> dict[str, Any]:
+        """The RaIR settings (Table C.2) that suit this env's entities: keyword arguments of
+        :class:`flatplay.rewards.regularity.Regularity` (default: its own, precision 1 for integer
+        coordinates), used where a RaIR value is measured rather than configured (the agreement study)."""
+        return {}
+
     def key(self, states: np.ndarray) -> np.ndarray:
         """Hashable keys ``[...]`` (numpy void scalars) that are equal exactly when two states render
         and score the same; used to score identical states once. The default keys the part of the

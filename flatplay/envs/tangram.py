@@ -362,6 +362,22 @@ class TangramCore(EnvCore):
         mask = geo.REAL_VERTEX & self.active[:, None]
         return self.vertices(states)[..., mask, :]
 
+    def rair_defaults(self) -> dict[str, Any]:
+        """Table C.2 for Tangram: precision 28 on the unit canvas, the 23 true corners as entities."""
+        return {"precision": 28, "entities": "vertices"}
+
+    def compactness(self, states: np.ndarray) -> np.ndarray:
+        """``float64 [...]``: the area of the convex hull of the active pieces' corners over their
+        total area, >= 1. The assembled square is 1 (the pieces fill their hull), a library figure
+        1.2-1.8 (its outline has notches), a random arrangement of the reset distribution 3-12 (median
+        7, 1000 resets): how much the arrangement has coalesced (the thesis's Figs. 3.26/3.27 "RaIR coalesces
+        the arrangement", as a number)."""
+        corners = self.entities(states, kind="vertices")
+        flat = corners.reshape(-1, *corners.shape[-2:]).astype(np.float32)
+        area = float(geo.polygon_areas(geo.BASE_SHAPES[self.active]).sum())
+        hull = np.array([cv2.contourArea(cv2.convexHull(np.ascontiguousarray(c))) for c in flat], dtype=np.float64)
+        return (hull / area).reshape(corners.shape[:-2])
+
     def info_for(self, state: np.ndarray, valid: bool) -> dict[str, Any]:
         """Adds ``vertices``: seven ``(k, 2)`` arrays in canvas coordinates, y up (empty for pieces
         not in ``pieces``)."""

@@ -48,6 +48,7 @@ from safetensors.torch import save
 from flatplay import atomic
 from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.kinds import check_limits, get_kind
+from flatplay.scorers.preprocess import check_crop
 
 FORMAT = "flatplay-scorer"
 VERSION = 1
@@ -89,6 +90,10 @@ def validate_meta(meta: Any, source: str = "metadata") -> dict[str, Any]:
     if render is not None and not (isinstance(render, dict) and isinstance(render.get("env"), (str, type(None)))
                                    and isinstance(render.get("params"), (dict, type(None)))):
         raise FlatplayError(f"{source}: metadata render must be {{'env': ..., 'params': {{...}}}} or null")
+    try:
+        check_crop(meta.get("crop"), f"{source}: metadata crop")
+    except ConfigError as e:
+        raise FlatplayError(str(e)) from None
     prompts = meta.get("prompts")
     if prompts is not None and not (isinstance(prompts, dict) and all(
             isinstance(prompts.get(k, ""), str) for k in ("prefix", "suffix"))):
@@ -111,15 +116,19 @@ def _check_normalization_meta(norm: Any, source: str) -> None:
 
 def scorer_metadata(kind: str, architecture: dict, categories: list[str], *, normalization: dict | None = None,
                     render: dict | None = None, prompts: dict | None = None,
-                    train_config: dict | None = None) -> dict[str, Any]:
+                    train_config: dict | None = None, crop: dict | None = None) -> dict[str, Any]:
     """The version-1 metadata of a ``kind`` scorer, checked by :func:`validate_meta` (the one writer).
 
     ``prompts`` (``{"prefix", "suffix"}``) is stored for kinds with prompts (missing parts are
-    ``""``) and refused for the others.
+    ``""``) and refused for the others. ``crop`` (``{"min_side", "margin"}``,
+    :func:`flatplay.scorers.preprocess.content_crop`) is stored only when given: the model sees a
+    window around what is drawn, not the whole render.
     """
     meta = {"format": FORMAT, "version": VERSION, "kind": kind, "architecture": dict(architecture),
             "categories": [str(c) for c in categories], "render": render, "normalization": normalization,
             "train_config": train_config or {}}
+    if crop is not None:
+        meta["crop"] = dict(crop)
     if get_kind(kind, "metadata").prompts:
         meta["prompts"] = {"prefix": "", "suffix": "", **(prompts or {})}
     elif prompts:

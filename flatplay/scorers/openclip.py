@@ -43,7 +43,7 @@ from flatplay.errors import ConfigError, FlatplayError
 from flatplay.scorers.checkpoint import check_weights_file, check_weights_fit, scorer_metadata
 from flatplay.scorers.device import Runner, resolve_batch_size
 from flatplay.scorers.kinds import LoadOptions, check_precision, torch_dtype
-from flatplay.scorers.preprocess import clip_affine, to_clip_tensor
+from flatplay.scorers.preprocess import check_crop, clip_affine, content_crop, to_clip_tensor
 
 RANDOM = "random"
 CACHE_ENV = "FLATPLAY_DOWNLOAD"  # set to 1 to let open_clip download weights that are not cached
@@ -79,6 +79,8 @@ class OpenClipScorer:
         self._text_cache: dict[str, np.ndarray] = {}
         self._embed_dim: int | None = None
         self._affine = clip_affine(self.mean, self.std, self.device)  # on the device once: no copy per chunk
+        # a model trained on windows around what is drawn (metadata "crop") sees its input the same way
+        self.crop = check_crop(meta.get("crop"), "crop")
         self.batch_size = resolve_batch_size(batch_size, self.device, self._probe)
         self.chunk_size = self.batch_size  # images per call: TotalReward draws chunk k+1 meanwhile
         self.runner = Runner(self._encode, self.device, self.input_dtype, self.batch_size, compile=compile)
@@ -93,6 +95,8 @@ class OpenClipScorer:
     def _input(self, images: np.ndarray) -> torch.Tensor:
         """One chunk of uint8 renders -> the normalised model input on the device (pinned host
         memory and a non-blocking copy on CUDA)."""
+        if self.crop is not None:
+            images = content_crop(np.asarray(images), self.input_size[0], **self.crop)
         x = torch.from_numpy(np.ascontiguousarray(images))
         if self.device.type == "cuda":
             x = x.pin_memory()

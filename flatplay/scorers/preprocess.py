@@ -16,7 +16,7 @@ Both are shared by training (``train/``) and inference, so a model sees the same
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -211,3 +211,65 @@ def _to_flatnet_tensor_float(x: torch.Tensor, out_h: int, out_w: int, mean: Sequ
         x = F.avg_pool2d(x, kernel_size=(h // out_h, w // out_w))
     scale, bias = _affine(mean, std, 1, device)
     return x.mul_(scale).add_(bias)  # x is a fresh float32 tensor here
+
+
+def check_crop(crop: Any, source: str = "crop") -> dict[str, float] | None:
+    """Validate a content-crop spec ``{"min_side": s, "margin": m}`` (or None); return it as floats."""
+    if crop is None:
+        return None
+    if not isinstance(crop, dict) or set(crop) != {"min_side", "margin"}:
+        raise ConfigError(f"{source}: expected {{'min_side': (0, 1], 'margin': >= 0}} or null, got {crop!r}"[:200])
+    side, margin = crop["min_side"], crop["margin"]
+    if not (isinstance(side, (int, float)) and 0 < side <= 1 and isinstance(margin, (int, float)) and 0 <= margin <= 1):
+        raise ConfigError(f"{source}: min_side must lie in (0, 1] and margin in [0, 1], got {side!r}, {margin!r}")
+    return {"min_side": float(side), "margin": float(margin)}
+
+
+def content_boxes(images: np.ndarray, min_side: float, margin: float, background: int = 255) -> np.ndarray:
+    """``int64 [N, 4]`` square windows ``(x0, y0, x1, y1)`` (pixels, may reach outside the image)
+    around what is drawn on each image: centred on the bounding box of the pixels that differ from
+    the ``background`` value in any channel, of side ``max(min_side * image side, (1 + 2 margin) *
+    longer box side)``. An empty image gets the whole image."""
+    n, h, w = images.shape[:3]
+    if background == 255:  # two uint8 min-reductions (contiguous, vectorised) instead of a [N, h, w] mask
+        rows = images.reshape(n, h, -1).min(axis=2) < 255
+        cols = images.min(axis=1).min(axis=-1) < 255
+    else:
+        drawn = (images != background).any(axis=-1)  # [N, h, w]
+        rows, cols = drawn.any(axis=2), drawn.any(axis=1)
+    empty = ~rows.any(axis=1)
+    top, bottom = rows.argmax(axis=1), h - 1 - rows[:, ::-1].argmax(axis=1)
+    left, right = cols.argmax(axis=1), w - 1 - cols[:, ::-1].argmax(axis=1)
+    extent = np.maximum(bottom - top + 1, right - left + 1)
+    side = np.maximum(np.ceil(min_side * min(h, w)), np.ceil((1.0 + 2.0 * margin) * extent)).astype(np.int64)
+    # centre in doubled pixel units keeps the window's placement exact (integer arithmetic)
+    x0 = (left + right + 1 - side) // 2
+    y0 = (top + bottom + 1 - side) // 2
+    boxes = np.stack([x0, y0, x0 + side, y0 + side], axis=1)
+    boxes[empty] = (0, 0, w, h)
+    return boxes
+
+
+def content_crop(images: np.ndarray, size: int, min_side: float, margin: float, background: int = 255) -> np.ndarray:
+    """``uint8 [N, h, w, 3]`` -> ``uint8 [N, size, size, 3]``: each image's :func:`content_boxes`
+    window (what lies outside the image is ``background``), area-averaged to ``size`` (OpenCV
+    ``INTER_AREA``).
+
+    The staging crop of the thesis's Tangram (REFERENCE "Rendering") follows the pieces: a model
+    that sees its input this way sees a creation at the same scale wherever it lies on the canvas
+    (translation invariance by construction) and at ``1 / min_side`` times the resolution of the
+    whole canvas, while a scattered arrangement still fills the window as a scatter. Used alike by
+    training (``ClipRendersDataModule(crop=...)``) and by the scorer (metadata ``crop``).
+    """
+    images = np.asarray(images)
+    out = np.empty((len(images), size, size, 3), np.uint8)
+    if not len(images):
+        return out
+    h, w = images.shape[1:3]
+    for i, (x0, y0, x1, y1) in enumerate(content_boxes(images, min_side, margin, background)):
+        window = images[i, max(y0, 0):min(y1, h), max(x0, 0):min(x1, w)]
+        pads = (max(-y0, 0), max(y1 - h, 0), max(-x0, 0), max(x1 - w, 0))
+        if any(pads):
+            window = cv2.copyMakeBorder(window, *pads, cv2.BORDER_CONSTANT, value=(background,) * 3)
+        out[i] = cv2.resize(window, (size, size), interpolation=cv2.INTER_AREA)
+    return out

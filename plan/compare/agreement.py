@@ -31,7 +31,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from flatplay.errors import FlatplayError, check
+from flatplay import runs
 from flatplay.judges.run import judge_run
+from flatplay.rewards.regularity import Regularity
 from plan import rundir
 from plan.compare.statistics import Bootstrap
 
@@ -43,7 +45,11 @@ MEASURES: dict[str, tuple[str, str, int]] = {
     "judge_score": ("judge_score", "judge score", 3),
     "top_prob": ("top_prob", "final top prob", 3),
     "fooled": ("fooled", "fooled rate (top prob >= {p:g}, not recognized)", 2),
+    "rair": ("rair", "final RaIR", 3),
+    "compactness": ("compactness", "compactness (hull / piece area)", 2),
 }
+# measures a row has only for some envs: a table shows them when every run of it has them
+OPTIONAL = ("rair", "compactness")
 
 
 def is_fooled(top_prob: float | None, agreed: bool, fooled_prob: float = FOOLED_PROB) -> bool:
@@ -54,8 +60,11 @@ def is_fooled(top_prob: float | None, agreed: bool, fooled_prob: float = FOOLED_
 
 def run_row(run_dir: str | Path, fooled_prob: float = FOOLED_PROB) -> dict[str, Any]:
     """One finished free-play run as a table row: ``{"run", "seed", "steps", "top_class",
-    "top_prob", "judge_category", "judge_score", "recognized", "agreed", "fooled"}`` (see the module
-    docstring). A run without a reward-model top class (no semantics term) is refused."""
+    "top_prob", "judge_category", "judge_score", "recognized", "agreed", "fooled", "rair"[,
+    "compactness"]}`` (see the module docstring). ``rair`` is the normalised RaIR of the final state
+    with the env's own settings (``core.rair_defaults()``, the same for every run whatever its reward),
+    ``compactness`` the env's ``core.compactness`` of it where the env has one (Tangram: convex hull
+    area over piece area). A run without a reward-model top class (no semantics term) is refused."""
     path = Path(run_dir)
     verdict = judge_run(path)
     check(verdict["top_class"] is not None and verdict["top_prob"] is not None,
@@ -64,10 +73,21 @@ def run_row(run_dir: str | Path, fooled_prob: float = FOOLED_PROB) -> dict[str, 
     agreed = bool(verdict["agreed"])
     top_prob = float(verdict["top_prob"])
     final = verdict["final"]
-    return {"run": str(path), "seed": int(rundir.read_config(path).run.seed), "steps": int(verdict["steps"]),
-            "top_class": verdict["top_class"], "top_prob": top_prob, "judge_category": final["category"],
-            "judge_score": float(final["score"]), "recognized": bool(final["recognized"]), "agreed": agreed,
-            "fooled": is_fooled(top_prob, agreed, fooled_prob)}
+    core = runs.run_core(path)
+    last = np.asarray(runs.read_trajectory(path, core)["states"], dtype=np.float64)[-1:]
+    row = {"run": str(path), "seed": int(rundir.read_config(path).run.seed), "steps": int(verdict["steps"]),
+           "top_class": verdict["top_class"], "top_prob": top_prob, "judge_category": final["category"],
+           "judge_score": float(final["score"]), "recognized": bool(final["recognized"]), "agreed": agreed,
+           "fooled": is_fooled(top_prob, agreed, fooled_prob),
+           "rair": float(Regularity(core, **core.rair_defaults())(last)[0])}
+    if hasattr(core, "compactness"):
+        row["compactness"] = float(core.compactness(last)[0])
+    return row
+
+
+def measures(rows: Sequence[dict[str, Any]]) -> dict[str, tuple[str, str, int]]:
+    """The :data:`MEASURES` every row has (the :data:`OPTIONAL` ones only where all rows have them)."""
+    return {k: v for k, v in MEASURES.items() if k not in OPTIONAL or all(v[0] in r for r in rows)}
 
 
 def _values(rows: Sequence[dict[str, Any]], field: str) -> np.ndarray:
@@ -80,7 +100,7 @@ def group_summary(label: str, rows: Sequence[dict[str, Any]], boot: Bootstrap = 
     check(len(rows) > 0, f"agreement group {label!r} has no runs", FlatplayError)
     out: dict[str, Any] = {"label": label, "n": len(rows), "n_agreed": int(sum(r["agreed"] for r in rows)),
                            "n_fooled": int(sum(r["fooled"] for r in rows))}
-    for name, (field, _, _) in MEASURES.items():
+    for name, (field, _, _) in measures(rows).items():
         out[name] = boot.mean(_values(rows, field))
     out["runs"] = [dict(r) for r in rows]
     return out
@@ -97,7 +117,7 @@ def paired_difference(base: Sequence[dict[str, Any]], other: Sequence[dict[str, 
         return None
     mine = {r["seed"]: r for r in other}
     out: dict[str, Any] = {"seeds": seeds}
-    for name, (field, _, _) in MEASURES.items():
+    for name, (field, _, _) in measures([*base, *other]).items():
         out[name] = boot.mean(np.array([float(mine[s][field]) - float(by_seed[s][field]) for s in seeds]))
     return out
 
@@ -130,16 +150,17 @@ def _ci(d: dict[str, Any], digits: int, signed: bool = False) -> str:
 def table_markdown(doc: dict[str, Any], title: str | None = None) -> str:
     """The markdown table of one agreement document: one line per group (counts, means and
     intervals), then one line per paired difference to the first group."""
-    heads = [h.format(p=doc["fooled_prob"]) for _, h, _ in MEASURES.values()]
+    shown = {k: v for k, v in MEASURES.items() if all(k in g for g in doc["groups"])}
+    heads = [h.format(p=doc["fooled_prob"]) for _, h, _ in shown.values()]
     lines = [f"**{title}**\n" if title else "",
              "| reward model | runs | agreed | " + " | ".join(heads) + " |",
              "|---|---|---|" + "---|" * len(heads)]
     for g in doc["groups"]:
-        cells = [_ci(g[name], digits) for name, (_, _, digits) in MEASURES.items()]
+        cells = [_ci(g[name], digits) for name, (_, _, digits) in shown.items()]
         lines.append(f"| {g['label']} | {g['n']} | {g['n_agreed']} of {g['n']} (fooled {g['n_fooled']}) | "
                      + " | ".join(cells) + " |")
     for d in doc["differences"]:
-        cells = [_ci(d[name], digits, signed=True) for name, (_, _, digits) in MEASURES.items()]
+        cells = [_ci(d.get(name), digits, signed=True) for name, (_, _, digits) in shown.items()]
         lines.append(f"| {d['label']} - {d['against']} (paired by seed) | {len(d['seeds'])} | | "
                      + " | ".join(cells) + " |")
     level = doc["bootstrap"]["level"]
