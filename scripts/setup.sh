@@ -16,7 +16,8 @@ case "$extras" in
 esac
 stamp=.venv/.flatplay-setup
 want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
-read -r have have_extras < "$stamp" 2>/dev/null || true
+have="" have_extras=""
+[ -f "$stamp" ] && read -r have have_extras < "$stamp" || true
 if [ "${FLATPLAY_REINSTALL:-0}" != 1 ] && [ -x .venv/bin/python ] && [ "${have:-}" = "$want" ] \
    && { [ -z "$extras" ] || [ "${have_extras:-}" = "$extras" ]; }; then
   exit 0

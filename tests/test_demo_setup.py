@@ -53,7 +53,8 @@ def _pip_calls(folder: Path) -> list[str]:
 
 
 def test_setup_installs_the_extras_asked_for_once(fake_checkout):
-    assert _setup(fake_checkout).returncode == 0  # the demo's setup: the package alone
+    first = _setup(fake_checkout)  # the demo's setup: the package alone, and nothing on stderr
+    assert first.returncode == 0 and first.stderr == "", first.stderr
     assert _pip_calls(fake_checkout)[-1].endswith("-e .")
     assert _setup(fake_checkout).returncode == 0 and len(_pip_calls(fake_checkout)) == 1  # up to date
     assert _setup(fake_checkout, "dev").returncode == 0  # the tests' setup adds the extras
