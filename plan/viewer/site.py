@@ -179,7 +179,10 @@ def _write_run_files(src: Path, d: Path, entry: dict[str, Any]) -> None:
         entry["frames_note"] = ("per-step images are not available (see the problems above)" if problems
                                 else "no trajectory.npz: per-step images are not available")
         return
-    entry["frames"] = write_frames(d / "frames.png", core, states)
+    try:
+        entry["frames"] = write_frames(d / "frames.png", core, states)
+    except (FlatplayError, TypeError, ValueError) as e:  # states this core cannot draw
+        entry["frames_note"] = D.shorten_path(f"per-step images are not available: {e}")
 
 
 def _read_csv(path: Path) -> list[dict[str, Any]]:
