@@ -57,12 +57,13 @@ class Registration:
 
 def register(image: Any, *, width: int = 28, height: int = 28, threshold_ratio: float = 0.0,
              skeletonize: bool = False, invert: bool | str = False, max_objects: int | None = None,
-             grey: bool = False, size: int = 8, fit: bool = False) -> Registration:
+             grey: bool = False, size: int = 8, fit: bool | float = False) -> Registration:
     """Register ``image`` (path or array; uint8/float; grey, RGB or RGBA; any size) to a grid (A.1.1).
 
     The expected image is white strokes on black unless ``invert`` (Table A.3); ``invert="auto"``
     decides from the image (:func:`dark_on_light`). ``fit`` frames the strokes like the training
-    digits before registering (:func:`fit_strokes`); without it the whole image is resized to
+    digits before registering (:func:`fit_strokes`; a number in (0, 1] is the share of the frame
+    the strokes fill, e.g. :data:`MNIST_FILL`); without it the whole image is resized to
     the grid. ``grey=False`` reads
     the image as binary (Table A.3's mode "1": grey level > 0.5 after resizing) and gives objects of
     value 1; ``grey=True`` keeps grey levels and values ``correlation / max``. ``threshold_ratio``
@@ -85,8 +86,10 @@ def register(image: Any, *, width: int = 28, height: int = 28, threshold_ratio: 
     inverted = dark_on_light(grey_image) if invert == "auto" else bool(invert)
     if inverted:
         grey_image = 1.0 - grey_image
+    if fit is not False and not (isinstance(fit, (int, float)) and 0.0 < float(fit) <= 1.0):
+        raise ConfigError(f"registration: fit must be True, False or a share of the frame in (0, 1], got {fit!r}")
     if fit:
-        canvas = fit_strokes(grey_image, width * size, height * size)
+        canvas = fit_strokes(grey_image, width * size, height * size, 1.0 if fit is True else float(fit))
     else:
         canvas = cv2.resize(grey_image, (width * size, height * size),
                             interpolation=cv2.INTER_AREA if grey_image.shape[0] > height * size else cv2.INTER_LINEAR)
@@ -146,7 +149,10 @@ def dark_on_light(grey: np.ndarray) -> bool:
     return bool(grey.mean() < _background(grey))
 
 
-def fit_strokes(grey: np.ndarray, out_width: int, out_height: int) -> np.ndarray:
+MNIST_FILL = 20 / 28  # MNIST's framing: each digit scaled into a 20 x 20 box of its 28 x 28 frame
+
+
+def fit_strokes(grey: np.ndarray, out_width: int, out_height: int, fill: float = 1.0) -> np.ndarray:
     """Frame light strokes ``grey [h, w]`` (in [0, 1], on a darker background) like the training digits:
     float ``[out_height, out_width]`` in [0, 1].
 
@@ -154,8 +160,14 @@ def fit_strokes(grey: np.ndarray, out_width: int, out_height: int) -> np.ndarray
     ink (the brightest 3 x 3 mean, so one hot pixel does not count) 1; the bounding box of the
     stroke pixels (> 0.5 after stretching, the level registration binarises at) is cropped and
     scaled, aspect kept, until it touches the output's border (scikit-learn's digits fill the height
-    of their 8 x 8 frame: 1792 of 1797 span all 8 rows), centred. An image without strokes gives
-    zeros."""
+    of their 8 x 8 frame: 1792 of 1797 span all 8 rows), centred; ``fill < 1`` scales it into that
+    share of the output instead (MNIST: :data:`MNIST_FILL`). An image without strokes gives zeros."""
+    if fill != 1.0:
+        inner_w, inner_h = max(1, round(out_width * fill)), max(1, round(out_height * fill))
+        out = np.zeros((out_height, out_width))
+        top, left = (out_height - inner_h) // 2, (out_width - inner_w) // 2
+        out[top:top + inner_h, left:left + inner_w] = fit_strokes(grey, inner_w, inner_h)
+        return out
     grey = np.asarray(grey, dtype=np.float64)
     out = np.zeros((out_height, out_width))
     background = _background(grey)
@@ -202,7 +214,7 @@ def grid_core() -> type:
     return core_class(GRID_ENV)
 
 
-def register_to_grid(image: Any, params: Any, *, invert: bool | str = "auto", fit: bool = True) -> GridImage:
+def register_to_grid(image: Any, params: Any, *, invert: bool | str = "auto", fit: bool | float = True) -> GridImage:
     """``image`` (path or array) registered to the grid of ``params`` (a ShapeGridParams or its dict,
     e.g. a scorer's metadata ``render.params``) and drawn by that env: the grid's width, height and
     cell size, at most ``n_pixels`` objects, grey values with ``color``, shape and inversion of the

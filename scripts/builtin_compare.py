@@ -84,7 +84,9 @@ def _shapegrid_sets(core, meta):
     if source:
         from flatplay.data.grid import grid_dataset, render_grid
 
-        ds = grid_dataset(source, (meta.get("render") or {}).get("params"))
+        # MNIST: its first 2000 training images (all 22,699 would be 3.4 GB of renders)
+        ds = grid_dataset(source, (meta.get("render") or {}).get("params"),
+                          first=2000 if source.startswith("mnist:") else None)
         sets[f"{source} images"] = np.concatenate(list(render_grid(core, ds.cells, ds.values)))
     return sets, _softmax, True
 

@@ -24,6 +24,10 @@ done
 export OPENCV_CPU_DISABLE
 export TIMEFORMAT="  time: wall %R s, CPU %U s user + %S s system"
 ROOT=$(pwd)
+# Relative data paths in the configs (data.source mnist:../shared/data/mnist for builtin:digits) are
+# taken from the repository root although `build` trains in OUT (flatplay.data.mnist.resolve_root);
+# the configs, and so the shipped metadata, keep the relative name.
+export FLATPLAY_DATA_ROOT=$ROOT
 case "$PY" in /*) ;; *) PY=$ROOT/$PY ;; esac
 
 usage() {  # the calling script's header comment (line 2 up to the first line that is not a comment)

@@ -12,7 +12,7 @@
 # time, then say "identical" or how the rebuild differs (max |probability difference| and top-class
 # agreement on a fixed image set: 1000 random arrangements and every labelled image of the training
 # source, rendered with the model's own grid; `build` in scripts/builtin_lib.sh). builtin:digits
-# takes about 1.5 minutes on two CPU cores; builtin:tangram-base and builtin:tangram are built
+# (MNIST from ../shared/data/mnist) takes about 2 CPU minutes; builtin:tangram-base and builtin:tangram are built
 # together, in two stages, by scripts/make_tangram.sh.
 #
 # Deterministic: the thread counts are fixed (scripts/builtin_lib.sh; whatever the caller's

@@ -36,7 +36,7 @@ def test_default_writes_the_render_here_and_says_where(tmp_path, monkeypatch, ca
     cells = np.load("cells.npz")["cells"]
     assert len(cells) == ShapeGridParams().n_pixels  # capped at the env's object count
     np.testing.assert_array_equal(register(drawn, invert=True).cells, cells)  # the PNG holds exactly those cells
-    assert cells[:, 1].min() == 0 and cells[:, 1].max() == 27  # fitted: the two rings span the grid's height
+    assert cells[:, 1].min() == 4 and cells[:, 1].max() == 23  # fitted into MNIST's 20-row box (builtin:digits' framing)
 
 
 def test_caps_polarity_framing_and_the_old_spellings(tmp_path, capsys):

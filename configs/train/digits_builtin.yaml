@@ -1,25 +1,22 @@
 # The shipped default model builtin:digits (flatplay/scorers/builtin/digits.safetensors).
-# Compact flatnet, entropy-regularized (3.2) with lambda = 0.4 and R = 3000 uniform-labelled random
-# arrangements (Appendix E), trained on scikit-learn's bundled digits registered to the default
-# ShapeGridWorld (28 x 28, 8 px circles, inverted, n_pixels 20).
-# Why the middle of Table E.1 and not its corners (measured with `flatplay demo`, 3 seeds, 120 steps):
-# - lambda 0.6, R 10000 (the previous builtin): flat everywhere (FP entropy 0.999, TP entropy ~0.66);
-#   free play from a random start got no signal and ended at p ~ 0.10.
-# - lambda 0, R 0: confident everywhere (FP entropy 0.55); the planner fools it within 60 steps
-#   (p 0.99 on scattered dots that read as nothing).
-# - lambda 0.4, R 3000: held-out accuracy 0.908, TP entropy 0.483, FP entropy 0.997: random starts are
-#   nearly flat but not exactly, so iCEM finds a slope; but the demo (seeds 0-4) ended at p >= 0.94 on
-#   loose scattered dots: only seed 4 (a "2") read as its top class, seed 2 ("4", p 0.94) looked like a 0.
-# - + 3000 scrambled digits (this model; flatplay/data/scrambled.py): a training digit with a fraction
-#   f ~ U(0, 1) of its cells moved to random free cells, soft target w * onehot + (1 - w) * uniform,
-#   w = (1 - f)^2, trained like the random arrangements. A slope from random towards real digits that
-#   ranks "more digit-like" higher. Held-out accuracy 0.900, TP entropy 0.462, FP entropy 0.996
-#   (retrained after the float64 normalisation change in preprocessing; before: 0.903 / 0.462 / 0.996).
-#   Demo seeds 0-4: "9" 0.993 (scattered), "2" 0.979, "2" 0.989, "2" 0.986, "9" 0.988 (a loop with a
-#   tail): four of five read as their top class (strokes of a 2), against one of five before the
-#   scrambled digits (the model trained before the preprocessing change gave "0" on seed 4). Power 1 (linear
-#   weight) read 2-3 of 5 ("6" on seed 4 was scattered); 6000 scrambled with power 2 read 2-3 of 5.
-#   Caveat: three of the five seeds make a "2" (less class variety than before).
+# Compact flatnet, entropy-regularized (3.2) with lambda = 0.4, R = 3000 uniform-labelled random
+# arrangements (Appendix E) and 3000 scrambled digits with soft targets, trained on real MNIST
+# (issue 21) registered to the default ShapeGridWorld (28 x 28, 8 px circles, inverted, n_pixels 20;
+# registration A.1.1). Held out: the MNIST test set (t10k, 10,000 images), registered the same way.
+# MNIST comes from ../shared/data/mnist (our copy: the full test set and the first 22,699 training
+# images, torchvision's raw IDX names); anyone with torchvision's full download gets the same first
+# images (data.source mnist:DIR reads DIR or DIR/MNIST/raw; add --data.init_args.download true to
+# fetch it there). The relative path is taken from the repository root (scripts/make_builtin.sh sets
+# FLATPLAY_DATA_ROOT, since it trains in another folder).
+# Subsampled: the FIRST 10,000 training images (train_first), so that the rebuild takes a few minutes
+# on one CPU core (measured below); the rest of the recipe is the one found on scikit-learn's digits:
+# - lambda 0.6, R 10000: flat everywhere, free play from a random start got no signal;
+# - lambda 0, R 0: confident everywhere, the planner fools it within 60 steps;
+# - lambda 0.4, R 3000: nearly flat on random starts but not exactly, so iCEM finds a slope;
+# - + 3000 scrambled digits (flatplay/data/scrambled.py): a training digit with a fraction f ~ U(0, 1)
+#   of its cells moved to random free cells, soft target w * onehot + (1 - w) * uniform, w = (1 - f)^2:
+#   a slope from random towards real digits (demo seeds 0-4 read as their top class 4 of 5 times
+#   against 1 of 5 without them, on scikit-learn's digits).
 # Made by scripts/make_builtin.sh (which rebuilds it and compares it byte for byte with the shipped file):
 #   flatplay train --config configs/train/digits_builtin.yaml
 # Deterministic: one seed for every generator (seed_everything, workers included; the DataModule's
@@ -36,7 +33,8 @@ model:
 data:
   class_path: train.DigitsGridDataModule
   init_args:
-    source: digits
+    source: mnist:../shared/data/mnist
+    train_first: 10000      # the first 10,000 MNIST training images (of 22,699 here, 60,000 in all)
     env_params: null        # the ShapeGridWorld defaults
     random_size: 3000
     scrambled_size: 3000    # scrambled digits with soft targets (see above)

@@ -2,9 +2,9 @@
 # docs/recognizability.md): configs/train/digits_builtin.yaml with the entropy penalty (3.2) off
 # (kappa = lambda = 0) and no extra training data (random_size 0: no uniform-labelled random
 # arrangements, scrambled_size 0: no scrambled digits with soft targets). Everything else is the same:
-# the compact flatnet, scikit-learn's bundled digits registered to the default ShapeGridWorld, 12
-# epochs, seed 0, one torch thread, deterministic. So the study compares exactly what regularization
-# adds. Not shipped: scripts/recognizability_study.sh trains it into runs/recognizability/ and exports
+# the compact flatnet, the first 10,000 MNIST training images (../shared/data/mnist) registered to the
+# default ShapeGridWorld, held out the MNIST test set, 12 epochs, seed 0, one torch thread,
+# deterministic. So the study compares exactly what regularization adds. Not shipped: scripts/recognizability_study.sh trains it into runs/recognizability/ and exports
 #   flatplay train --config configs/train/digits_unregularized.yaml
 #   flatplay export runs/recognizability/train/digits_unregularized/version_0/checkpoints/last.ckpt \
 #     runs/recognizability/digits_unregularized.safetensors
@@ -19,7 +19,8 @@ model:
 data:
   class_path: train.DigitsGridDataModule
   init_args:
-    source: digits
+    source: mnist:../shared/data/mnist
+    train_first: 10000      # the first 10,000 MNIST training images, as builtin:digits
     env_params: null        # the ShapeGridWorld defaults
     random_size: 0          # no uniform-labelled random arrangements
     scrambled_size: 0       # no scrambled digits

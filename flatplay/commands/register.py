@@ -13,7 +13,7 @@ import cv2
 from flatplay.atomic import atomic_path, check_output_file, write_npz
 from flatplay.envs.shapegrid import ShapeGridCore, ShapeGridParams
 from flatplay.errors import ConfigError, FlatplayError, OneLineArgumentParser
-from flatplay.registration import GRID_ENV, grid_params, positive_int, register, to_image
+from flatplay.registration import GRID_ENV, MNIST_FILL, grid_params, positive_int, register, to_image
 
 
 POLARITIES = {"auto": "auto", "light-on-dark": False, "dark-on-light": True}
@@ -53,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the same as --polarity dark-on-light")
     p.add_argument("--no-fit", dest="fit", action="store_false",
                    help="keep the image's framing (default: crop to the strokes and scale them, aspect kept, "
-                        "to fill the grid, as the training digits do)")
+                        "into the box the training digits fill: MNIST's 20 of 28 rows for builtin:digits, "
+                        "the whole grid for a --scorer trained on scikit-learn's digits)")
     p.add_argument("--skeletonize", action="store_true", help="thin the strokes to their skeleton first")
     p.add_argument("--grey", action="store_true",
                    help="keep grey values (objects of value correlation / max; default: binary, value 1)")
@@ -67,7 +68,11 @@ def _grid_of(args: argparse.Namespace) -> tuple[ShapeGridParams, int | None]:
     if args.scorer:
         from flatplay.scorers import load_scorer  # torch: only when a model is named
 
-        render = load_scorer(args.scorer).meta.get("render") or {}
+        from flatplay.commands.score import framing
+
+        meta = load_scorer(args.scorer).meta
+        args.framing = framing(meta)  # frame the strokes like that model's training digits
+        render = meta.get("render") or {}
         if render.get("env") != GRID_ENV:
             raise ConfigError(f"--scorer: {args.scorer} was not trained on {ShapeGridCore.title} renders "
                               f"(its metadata has no render of env {GRID_ENV!r})")
@@ -99,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     grid, cap = _grid_of(args)
     reg = register(args.image, width=grid.width, height=grid.height, threshold_ratio=args.threshold_ratio,
                    skeletonize=args.skeletonize, invert=POLARITIES[args.polarity], max_objects=cap,
-                   grey=grid.color, size=grid.size, fit=args.fit)
+                   grey=grid.color, size=grid.size, fit=getattr(args, "framing", MNIST_FILL) if args.fit else False)
     image = to_image(reg, grid)
     with atomic_path(out, suffix=".png") as tmp:
         if not cv2.imwrite(str(tmp), image[..., ::-1]):

@@ -125,7 +125,7 @@ def score_images(spec: str, paths: list[str], *, categories: list[str] | None = 
     notes: list[dict[str, Any] | None] = [None] * len(images)
     if grid is not None:
         for i, image in enumerate(images):
-            drawn = register_to_grid(image, grid)
+            drawn = register_to_grid(image, grid, fit=framing(scorer.meta))
             images[i] = drawn.image
             reg = drawn.registration
             notes[i] = ({"as_is": True, "objects": None, "polarity": None} if reg is None else
@@ -152,6 +152,17 @@ def score_images(spec: str, paths: list[str], *, categories: list[str] | None = 
                                             "max_objects": grid["n_pixels"]}
     return {"spec": spec, "categories": list(reward.categories), "prompts": list(reward.prompts),
             "tau": reward.tau, "alpha_l": alpha_l, "beta_i": beta_i, "register": registered, "images": results}
+
+
+def framing(meta: dict[str, Any]) -> bool | float:
+    """How ``flatplay score`` frames a picture for a grid model: like the model's training digits,
+    MNIST's 20 x 20 box in 28 x 28 (:data:`flatplay.registration.MNIST_FILL`) for a model trained on
+    MNIST (its metadata's data source ``mnist:...``), the full frame otherwise (scikit-learn's digits)."""
+    from flatplay.registration import MNIST_FILL
+
+    data = (meta.get("train_config") or {}).get("data") or {}
+    source = data.get("source") or data.get("init_args", {}).get("source") if isinstance(data, dict) else None
+    return MNIST_FILL if isinstance(source, str) and source.startswith("mnist:") else True
 
 
 def grid_of(meta: dict[str, Any]) -> dict[str, Any] | None:
