@@ -2,6 +2,7 @@
 the calibration they ship with, post hoc judging of run directories and ``flatplay judge``."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from flatplay.judges.calibrate import stored_entry
 from flatplay.judges.tangram import SilhouetteJudge, mirror_state, move_piece, rigid_state
 from plan.cli import main as plan_main
 
+ROOT = Path(__file__).resolve().parent.parent
 TINY_PLANNER = {"horizon": 2, "n_trajectories": 8, "elites_size": 2, "n_inner_iterations": 1}
 
 
@@ -98,14 +100,60 @@ def test_silhouette_refuses_coarse_rotation_steps():
 
 # --- ShapeGridWorld ---------------------------------------------------------------------------------
 def test_shapegrid_held_out_digits_recognized_at_the_validated_rate(shapegrid):
+    """Both handwriting styles, held out from the templates and registered to the grid: samples of
+    scikit-learn's held-out digits and of the bundled held-out MNIST test images are recognized at
+    the rates calibration validated on all of them (0.916 of 359, 0.754 of 1000)."""
+    from flatplay.judges.shapegrid import mnist_judge_data, registered_states
+
     core, j = shapegrid
-    assert j.calibration["stored"]
-    validated = j.calibration["true"]["recognized"]  # 0.919 on all 359 held-out digits
+    assert j.calibration["stored"] and j.key()["templates"] == "digits+mnist"
+    by_set = j.calibration["true_by_set"]
     states, labels = core.true_creations(np.random.default_rng(0), 120, "heldout")
-    v = j.judge(states)
-    hits = v.recognizes(labels)
-    assert hits.mean() >= validated - 0.05  # measured on this sample: 0.925
+    assert j.judge(states).recognizes(labels).mean() >= by_set["digits"]["recognized"] - 0.05  # sample: 0.933
+    data = mnist_judge_data()
+    pick = np.arange(0, 1000, 5)  # 200 of the 1000
+    mnist = registered_states(core, data["validation_images"][pick], np.random.default_rng(0))
+    hits = j.judge(mnist).recognizes([str(int(v)) for v in data["validation_labels"][pick]])
+    assert hits.mean() >= by_set["mnist"]["recognized"] - 0.05  # sample: see the assertion message
     assert j.calibration["random"]["recognized"] <= 0.01
+
+
+def test_batched_stroke_samples_are_farthest_points_of_each_stroke():
+    from flatplay.judges.shapegrid import stroke_samples
+    from flatplay.registration import farthest_points
+
+    rng = np.random.default_rng(5)
+    strokes = [rng.normal(size=(int(m), 2)) for m in rng.integers(3, 300, size=40)]
+    got = stroke_samples(strokes, 32)
+    for stroke, samples in zip(strokes, got):
+        np.testing.assert_array_equal(samples, stroke[np.resize(farthest_points(stroke, 32), 32)])
+
+
+def test_shapegrid_judge_shares_no_data_with_the_digits_models():
+    """The judge's MNIST images are test-set (t10k) images: the templates and the validation images
+    are disjoint parts of split_indices(10000, 0.2, 0); builtin:digits (and its unregularized twin)
+    train on MNIST's training files only (t10k is their held-out set), so no reward model trains on
+    the judge's data. Rebuilt from ../shared/data/mnist the bundled file is the same."""
+    from flatplay.data.splits import split_indices
+    from flatplay.judges.shapegrid import mnist_judge_data
+    from flatplay.scorers import load_scorer
+
+    data = mnist_judge_data()
+    part, held = split_indices(10000, 0.2, 0)
+    assert set(data["template_index"]) <= set(part) and set(data["validation_index"]) <= set(held)
+    assert np.bincount(data["template_labels"], minlength=10).tolist() == [200] * 10
+    for config in ("digits_builtin.yaml", "digits_unregularized.yaml"):
+        init = yaml.safe_load((ROOT / "configs" / "train" / config).read_text())["data"]["init_args"]
+        assert init["source"].startswith("mnist:"), config
+    meta = load_scorer("builtin:digits").meta
+    assert meta["train_config"]["data"]["source"].startswith("mnist:")  # the shipped model's own record
+    shared = ROOT.parent / "shared" / "data" / "mnist"
+    if (shared / "t10k-images-idx3-ubyte.gz").is_file():
+        from flatplay.data.mnist import load_mnist
+
+        images, labels = load_mnist(shared, "test")
+        np.testing.assert_array_equal(images[data["template_index"]], data["template_images"])
+        np.testing.assert_array_equal(labels[data["validation_index"]], data["validation_labels"])
 
 
 def test_shapegrid_random_arrangements_are_not_recognized(shapegrid):
@@ -131,6 +179,15 @@ def test_youden_threshold_by_hand():
     # TPR (correct and >= t) 2/3 for t in (0.5, 0.8], FPR 0 above 0.5: optimum (0.5, 0.8] -> midpoint 0.65
     t, j = youden_threshold(np.array([0.9, 0.8, 0.7]), np.array([True, True, False]), np.array([0.1, 0.5]))
     assert t == pytest.approx(0.65) and j == pytest.approx(2 / 3)
+
+
+def test_youden_threshold_under_a_cap_on_random_arrangements():
+    true, correct = np.array([0.9, 0.6, 0.55]), np.array([True, True, True])
+    rand = np.array([0.1, 0.2, 0.3, 0.58])  # plain Youden: t in (0.3, 0.55], J = 1 - 1/4
+    t, j = youden_threshold(true, correct, rand)
+    assert 0.3 < t <= 0.55 and j == pytest.approx(0.75)
+    t, j = youden_threshold(true, correct, rand, max_random=0.0)  # no random one may pass: t in (0.58, 0.6]
+    assert 0.58 < t <= 0.6 and j == pytest.approx(2 / 3)
 
 
 def test_verdicts_recognize_only_their_best_category():

@@ -61,6 +61,7 @@ class Judge(abc.ABC):
     """
 
     kind: ClassVar[str]  # "silhouette", "chamfer": the name calibration entries and reports use
+    max_random: ClassVar[float | None] = None  # calibration's cap on random arrangements recognized (None: plain Youden)
 
     def __init__(self, core: Any, threshold: float = math.nan, **options: Any):
         self.core = core
@@ -96,6 +97,11 @@ class Judge(abc.ABC):
     def calibration_creations(self, core: Any, rng: np.random.Generator) -> tuple[np.ndarray, list[str]]:
         """The true creations calibration scores (default: the env's held-out true creations)."""
         return core.true_creations(rng, 1000, "heldout")
+
+    def validation_sets(self, core: Any, rng: np.random.Generator) -> dict[str, tuple[np.ndarray, list[str]]]:
+        """The true creations by source (calibration pools them and reports each); default: one set,
+        :meth:`calibration_creations`."""
+        return {"true": self.calibration_creations(core, rng)}
 
     def damaged_creations(self, core: Any, states: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """Damaged copies of true creations by kind (calibration reports how many are still
@@ -141,7 +147,7 @@ class Judge(abc.ABC):
 
 
 def youden_threshold(true_scores: np.ndarray, true_correct: np.ndarray,
-                     random_scores: np.ndarray) -> tuple[float, float]:
+                     random_scores: np.ndarray, max_random: float | None = None) -> tuple[float, float]:
     """The threshold ``t`` that best separates true creations from random arrangements, and its
     Youden index ``J = TPR - FPR``.
 
@@ -151,7 +157,8 @@ def youden_threshold(true_scores: np.ndarray, true_correct: np.ndarray,
     range of optimal thresholds is returned (for separated sets: halfway between the best random arrangement and
     the worst correctly judged true creation). Where no threshold does better than recognizing nothing
     (``J <= 0``: the judge cannot tell creations from random arrangements, e.g. on a 4 x 1 grid) the
-    threshold is ``nan``: nothing is recognized.
+    threshold is ``nan``: nothing is recognized. ``max_random``: only thresholds that recognize at most
+    this share of the random arrangements are considered (the best J under that cap).
     """
     true_scores = np.asarray(true_scores, dtype=np.float64)
     true_correct = np.asarray(true_correct, dtype=bool)
@@ -163,6 +170,8 @@ def youden_threshold(true_scores: np.ndarray, true_correct: np.ndarray,
     tpr = (len(hits) - np.searchsorted(np.sort(hits), cand, "left")) / len(true_scores)
     fpr = (len(random_scores) - np.searchsorted(np.sort(random_scores), cand, "left")) / len(random_scores)
     j = tpr - fpr
+    if max_random is not None:
+        j = np.where(fpr <= max_random + 1e-12, j, -np.inf)
     if j.max() <= 1e-12:
         return float("nan"), 0.0
     best = j >= j.max() - 1e-12

@@ -55,17 +55,28 @@ def calibrate(judge: Judge, *, seed: int = SEED, n_random: int = N_RANDOM, check
     core = judge.calibration_core()
     cal = judge.rebuilt(core)
     rng_true, rng_random, rng_check = (np.random.default_rng([seed, k]) for k in range(3))
-    true_states, labels = cal.calibration_creations(core, rng_true)
+    sets = cal.validation_sets(core, rng_true)
+    true_states = np.concatenate([s for s, _ in sets.values()])
+    labels = [name for _, names in sets.values() for name in names]
     random_states = core.reset(rng_random, n_random)
     tv, rv = cal.judge(true_states), cal.judge(random_states)
     correct = np.array([c == lab for c, lab in zip(tv.category, labels)])
-    threshold, youden = youden_threshold(tv.score, correct, rv.score)
+    threshold, youden = youden_threshold(tv.score, correct, rv.score, max_random=cal.max_random)
     entry: dict[str, Any] = {
         "key": judge.key(), "threshold": threshold, "youden": youden, "seed": seed,
         "true": {"n": len(labels), "accuracy": _rate(correct),
                  "recognized": _rate(correct & (tv.score >= threshold)), "score": _stats(tv.score)},
         "random": {"n": n_random, "recognized": _rate(rv.score >= threshold), "score": _stats(rv.score)},
     }
+    if cal.max_random is not None:
+        entry["max_random"] = cal.max_random
+    if len(sets) > 1:  # per source of true creations (e.g. held-out MNIST and scikit-learn digits)
+        start, entry["true_by_set"] = 0, {}
+        for name, (_, names) in sets.items():
+            part = slice(start, start + len(names))
+            start += len(names)
+            entry["true_by_set"][name] = {"n": len(names), "accuracy": _rate(correct[part]),
+                                          "recognized": _rate(correct[part] & (tv.score[part] >= threshold))}
     if checks:
         entry["checks"] = robustness(cal, core, true_states, labels, threshold, rng_check)
     return entry
@@ -112,9 +123,21 @@ def shipped_judges() -> list[Judge]:
 def summary_line(entry: dict[str, Any]) -> str:
     key, t, r = entry["key"], entry["true"], entry["random"]
     checks = "; ".join(f"{name}: {c['recognized']:.3f}" for name, c in entry.get("checks", {}).items())
-    return (f"{key['env']} ({key['judge']}): threshold {entry['threshold']:.4f}; true creations (n={t['n']}) "
-            f"accuracy {t['accuracy']:.3f}, recognized {t['recognized']:.3f}; random (n={r['n']}) recognized "
-            f"{r['recognized']:.3f}; damaged, recognized: {checks}")
+    by_set = "".join(f" [{name} (n={b['n']}): accuracy {b['accuracy']:.3f}, recognized {b['recognized']:.3f}]"
+                     for name, b in entry.get("true_by_set", {}).items())
+    templates = f", templates {key['templates']}" if "templates" in key else ""
+    return (f"{key['env']} ({key['judge']}{templates}): threshold {entry['threshold']:.4f}; true creations "
+            f"(n={t['n']}) accuracy {t['accuracy']:.3f}, recognized {t['recognized']:.3f}{by_set}; random "
+            f"(n={r['n']}) recognized {r['recognized']:.3f}; damaged, recognized: {checks}")
+
+
+class _MeasuredOnBoth(ChamferJudge):
+    """A single-source judge validated on both held-out sets (for ``--compare``)."""
+
+    def validation_sets(self, core: Any, rng: np.random.Generator) -> dict[str, tuple[np.ndarray, list[str]]]:
+        both = ChamferJudge(core, templates="digits+mnist", k=self.k, points=self.points,
+                            val_fraction=self.val_fraction, split_seed=self.split_seed)
+        return both.validation_sets(core, rng)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,13 +148,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-random", type=int, default=N_RANDOM, help="random arrangements per env")
     parser.add_argument("--glyphs", action="store_true",
                         help="also measure (not store) the ShapeGridWorld judge with font templates")
+    parser.add_argument("--compare", action="store_true",
+                        help="also measure (not store) the ShapeGridWorld judge with each single template source "
+                             "(scikit-learn's digits alone, MNIST alone), validated on both held-out sets")
+    parser.add_argument("--only", choices=["shapegrid", "tangram"],
+                        help="calibrate this env's judge only; the other stored entries are kept as they are")
     args = parser.parse_args(argv)
     if args.glyphs:
         entry = calibrate(ChamferJudge(make_core("shapegrid"), templates="glyphs"), seed=args.seed,
                           n_random=args.n_random)
         print("not stored: " + summary_line(entry), flush=True)
+    if args.compare:
+        for templates in ("digits:train", "mnist"):
+            judge = _MeasuredOnBoth(make_core("shapegrid"), templates=templates)
+            print("not stored: " + summary_line(calibrate(judge, seed=args.seed, n_random=args.n_random)),
+                  flush=True)
     entries = []
     for judge in shipped_judges():
+        if args.only and judge.core.name != args.only:
+            kept = stored_entry(judge.key(), Path(args.out))
+            if kept is not None:
+                entries.append(kept)
+                continue
         entry = calibrate(judge, seed=args.seed, n_random=args.n_random)
         print(summary_line(entry), flush=True)
         entries.append(entry)

@@ -1,17 +1,26 @@
 """The ShapeGridWorld judge: a chamfer nearest-neighbour match of the on-cells against digit
-templates (issue 12, Section 1). No network, no training, no loss.
+templates (issue 12, Section 1; templates rebuilt in issue 21). No network, no training, no loss.
 
-Templates. Each template is one scikit-learn digit *image* of the training split
-(:func:`flatplay.data.splits.split_indices`, the split the reward models train on), upsampled to
-32 x 32 and thresholded at half intensity: a stroke mask, never registered to the grid. So the
-judge shares neither weights nor loss with a reward model, and not its data path either (no grid
-registration, no farthest-point thinning, no random arrangements); the held-out split it is
-validated on is the one training and ``flatplay compare`` hold out. Why not a source that shares
-nothing at all, such as digits drawn from matplotlib's fonts (:mod:`flatplay.data.glyphs`,
-``templates="glyphs"``)? Measured with the same matcher on the 359 held-out registered digits of the
-default grid (``python -m flatplay.judges.calibrate --glyphs``), font templates reach an accuracy of
-0.376 (handwritten 2s read as the fonts' 1, 6s as 4, 4s as 0, 9s as 5) against 0.919 for these:
-such a judge would not say what a person reads (docs/recognizability.md).
+Templates (``templates="digits+mnist"``, the shipped judge): two handwriting styles, neither of them
+data any shipped reward model trains on (builtin:digits and its unregularized twin train on MNIST's
+*training* images since issue 21):
+
+* 200 images per digit of the MNIST *test* set (t10k), from the part of
+  ``split_indices(10000, 0.2, 0)`` that the judge does not validate on, bundled in
+  ``flatplay/judges/mnist_templates.npz`` (so the judge needs no MNIST folder;
+  :func:`make_mnist_templates` rebuilds it from ../shared/data/mnist);
+* the 1,438 images of the training split of scikit-learn's bundled digits
+  (:func:`flatplay.data.splits.split_indices` ``(1797, 0.2, 0)``).
+
+Each template image is resized to 32 x 32 and thresholded at half intensity: a stroke mask, never
+registered to the grid, so the judge shares neither weights nor loss with a reward model, nor its
+data path (no grid registration, no farthest-point thinning, no random arrangements). It is
+validated on both held-out sets, registered to the grid: 1,000 MNIST test images of the other part
+of that split (bundled too) and the 359 held-out scikit-learn digits. One style alone does not read
+the other (measured, docs/recognizability.md): scikit-learn templates alone recognize about half of
+the registered MNIST digits, MNIST templates alone under half of scikit-learn's. ``"digits:train"``
+(the judge before issue 21), ``"mnist"`` and ``"glyphs"`` (digits from matplotlib's fonts) are
+kept to measure those choices (``python -m flatplay.judges.calibrate --compare``).
 
 Matching, in coordinates normalised for position and size (centroid at 0, RMS radius 1):
 
@@ -22,6 +31,7 @@ Matching, in coordinates normalised for position and size (centroid at 0, RMS ra
 * ``d = (d_AT + d_TA) / 2`` (symmetric chamfer); a category's distance is the mean of its ``k``
   nearest templates; its score is ``max(0, 1 - d / scale)`` with ``scale`` = 0.3 RMS radii.
 
+Calibration caps the random arrangements recognized at 1 % (:attr:`ChamferJudge.max_random`).
 Grey values (``color``) are ignored: an object is on or not.
 """
 
@@ -29,6 +39,7 @@ from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -85,6 +96,19 @@ def _distance_raster(points: np.ndarray, cell: float) -> np.ndarray:
     return cv2.distanceTransform(marks, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(cell)
 
 
+def registered_states(core: Any, images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Images (white on black) registered to ``core``'s grid (A.1.1) as states: each lit cell an
+    object, the remaining objects on random free cells (``core.state_from_cells``)."""
+    from flatplay.data.grid import register_images
+
+    cells, values = register_images(images, core)
+    states = []
+    for c, v in zip(cells, values):
+        present = c[:, 0] >= 0
+        states.append(core.state_from_cells(c[present], rng=rng, values=v[present] if core.params.color else None))
+    return np.stack(states).astype(np.float64)
+
+
 def with_strays(core: Any, states: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
     """ShapeGridWorld ``states [N, D]`` with ``k`` objects of each moved to random free cells."""
     p = core.params
@@ -97,27 +121,66 @@ def with_strays(core: Any, states: np.ndarray, k: int, rng: np.random.Generator)
     return core.state_from_cells(cells)
 
 
-TEMPLATE_SOURCES = ("digits:train", "glyphs")
+TEMPLATE_SOURCES = ("digits+mnist", "digits:train", "mnist", "glyphs")
 GLYPHS_PER_DIGIT = 150
+MNIST_TEMPLATES = Path(__file__).parent / "mnist_templates.npz"
+MNIST_PER_DIGIT = 200   # templates per digit from the MNIST test set
+MNIST_VALIDATION = 1000  # held-out MNIST test images the judge is validated on
 
 
-def template_images(source: str = "digits:train", val_fraction: float = 0.2,
-                    split_seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``(images [K, h, w] white on black, labels int [K])`` of a template source:
-    ``"digits:train"`` (the shipped judge) is the training split of scikit-learn's digits;
+def make_mnist_templates(folder: str, path: Path = MNIST_TEMPLATES, per_digit: int = MNIST_PER_DIGIT,
+                         n_validation: int = MNIST_VALIDATION) -> dict[str, np.ndarray]:
+    """Write the judge's MNIST file from an MNIST folder (``../shared/data/mnist``): of the test set
+    (t10k) split by ``split_indices(10000, 0.2, 0)``, the first ``per_digit`` images of each digit
+    in the larger part (``templates``) and the first ``n_validation`` of the smaller part
+    (``validation``: held out from the templates), with their labels and t10k indices."""
+    from flatplay.atomic import write_npz
+    from flatplay.data.mnist import load_mnist
+
+    images, labels = load_mnist(folder, "test")
+    part, held = split_indices(len(images), 0.2, 0)
+    pick = np.sort(np.concatenate([part[labels[part] == c][:per_digit] for c in range(len(DIGIT_CATEGORIES))]))
+    val = held[:n_validation]
+    arrays = {"template_images": images[pick], "template_labels": labels[pick].astype(np.uint8),
+              "template_index": pick.astype(np.int32), "validation_images": images[val],
+              "validation_labels": labels[val].astype(np.uint8), "validation_index": val.astype(np.int32)}
+    write_npz(path, **arrays)
+    return arrays
+
+
+@functools.lru_cache(maxsize=1)
+def mnist_judge_data() -> dict[str, np.ndarray]:
+    """The bundled MNIST test images of the judge (:func:`make_mnist_templates`)."""
+    with np.load(MNIST_TEMPLATES, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def template_images(source: str = "digits+mnist", val_fraction: float = 0.2,
+                    split_seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
+    """``(images [h, w] white on black, labels int [K])`` of a template source: ``"digits+mnist"``
+    (the shipped judge: both of the next two), ``"digits:train"`` the training split of
+    scikit-learn's digits, ``"mnist"`` the bundled MNIST test images (:func:`mnist_judge_data`),
     ``"glyphs"`` the digits 0-9 drawn from matplotlib's fonts (:func:`flatplay.data.glyphs.render_glyphs`,
-    augmented, seed 0), which share nothing with any reward model: kept to measure that choice."""
+    augmented, seed 0)."""
+    if source == "digits+mnist":
+        a, la = template_images("digits:train", val_fraction, split_seed)
+        b, lb = template_images("mnist", val_fraction, split_seed)
+        return a + b, np.concatenate([la, lb])
     if source == "digits:train":
         images, labels = load_bundled_digits()
         train, _ = split_indices(len(images), val_fraction, split_seed)
-        return images[train], labels[train]
+        return list(images[train]), np.asarray(labels[train], dtype=np.int64)
+    if source == "mnist":
+        data = mnist_judge_data()
+        return list(data["template_images"]), data["template_labels"].astype(np.int64)
     if source == "glyphs":
-        return render_glyphs(GLYPHS_PER_DIGIT, seed=0, categories=DIGIT_CATEGORIES)
+        images, labels = render_glyphs(GLYPHS_PER_DIGIT, seed=0, categories=DIGIT_CATEGORIES)
+        return list(images), np.asarray(labels, dtype=np.int64)
     _fail(f"templates must be one of {list(TEMPLATE_SOURCES)}, got {source!r}")
 
 
 @functools.lru_cache(maxsize=4)
-def digit_templates(source: str = "digits:train", val_fraction: float = 0.2, split_seed: int = 0,
+def digit_templates(source: str = "digits+mnist", val_fraction: float = 0.2, split_seed: int = 0,
                     points: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The templates of ``source`` (:func:`template_images`): ``(distance rasters float32 [g*g, K]``
     (point-major, see :func:`_bilinear`), ``stroke samples [K, points, 2], labels int [K])``, in
@@ -125,7 +188,7 @@ def digit_templates(source: str = "digits:train", val_fraction: float = 0.2, spl
     images, labels = template_images(source, val_fraction, split_seed)
     g = int(round(2 * EXTENT / CELL))
     rasters = np.empty((len(images), g, g), dtype=np.float32)
-    samples = np.empty((len(images), points, 2))
+    norms = []
     for k, raw in enumerate(images):
         image = raw.astype(np.float32) / max(float(raw.max()), 1.0)
         stroke = cv2.resize(image, (TEMPLATE_PX, TEMPLATE_PX), interpolation=cv2.INTER_LINEAR) > 0.5
@@ -143,24 +206,69 @@ def digit_templates(source: str = "digits:train", val_fraction: float = 0.2, spl
         idx = np.clip(np.rint((norm + EXTENT) / CELL - 0.5).astype(np.int64), 0, g - 1)
         on[idx[:, 1], idx[:, 0]] = 1
         rasters[k] = cv2.distanceTransform(1 - on, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(CELL)
-        pick = farthest_points(norm, points)
-        samples[k] = norm[pick] if len(pick) == points else norm[np.resize(pick, points)]
+        norms.append(norm)
+    samples = stroke_samples(norms, points)
     return np.ascontiguousarray(rasters.reshape(len(images), -1).T), samples, np.asarray(labels)
+
+
+def stroke_samples(norms: list[np.ndarray], points: int) -> np.ndarray:
+    """``[K, points, 2]``: per stroke ``[m_k, 2]`` the ``points`` farthest-point samples of
+    :func:`flatplay.registration.farthest_points` (start at index 0), computed for 256 strokes of
+    similar length at once: the same picks from the same arithmetic, in a fraction of the time of one
+    call per template (it was most of the judge's first-use cost); a stroke with fewer pixels repeats
+    its picks cyclically."""
+    out = np.empty((len(norms), points, 2))
+    long = [k for k, n in enumerate(norms) if len(n) >= points]
+    for k in set(range(len(norms))) - set(long):
+        pick = farthest_points(norms[k], points)
+        out[k] = norms[k][np.resize(pick, points)]
+    long.sort(key=lambda k: len(norms[k]))  # strokes of similar length together: little padding
+    for start in range(0, len(long), 256):
+        chunk = long[start:start + 256]
+        out[chunk] = _farthest_batch([norms[k] for k in chunk], points)
+    return out
+
+
+def _farthest_batch(norms: list[np.ndarray], points: int) -> np.ndarray:
+    """:func:`stroke_samples` of strokes with at least ``points`` pixels each."""
+    long = list(range(len(norms)))
+    m = max(len(norms[k]) for k in long)
+    pts = np.zeros((len(long), m, 2))
+    valid = np.zeros((len(long), m), dtype=bool)
+    for row, k in enumerate(long):
+        pts[row, :len(norms[k])] = norms[k]
+        valid[row, :len(norms[k])] = True
+    rows = np.arange(len(long))
+    xs, ys = pts[..., 0].copy(), pts[..., 1].copy()
+
+    def dist_to(i: np.ndarray) -> np.ndarray:  # the norm of farthest_points: sqrt(dx * dx + dy * dy)
+        dx, dy = xs - xs[rows, i][:, None], ys - ys[rows, i][:, None]
+        d = np.sqrt(dx * dx + dy * dy)
+        d[~valid] = -np.inf
+        return d
+
+    chosen = [np.zeros(len(long), dtype=np.int64)]
+    dist = dist_to(chosen[0])
+    for _ in range(points - 1):
+        chosen.append(dist.argmax(1))
+        dist = np.minimum(dist, dist_to(chosen[-1]))
+    return pts[rows[:, None], np.stack(chosen, 1)]
 
 
 class ChamferJudge(Judge):
     """Which digit a ShapeGridWorld creation's on-cells match best (see the module docstring);
     ``categories`` "0".."9", ``scores`` ``max(0, 1 - d / 0.3)`` of the chamfer distance d.
 
-    Options: ``templates`` (:func:`template_images`; "glyphs" only to measure the alternative),
-    ``k`` (templates averaged per category), ``points`` (stroke samples per template),
-    ``val_fraction`` / ``split_seed`` (the training split whose images are the templates: the
-    reward models' own split, so the held-out digits stay unseen), ``chunk`` (states per batch).
+    Options: ``templates`` (:func:`template_images`; all but "digits+mnist" only to measure the
+    alternatives), ``k`` (templates averaged per category), ``points`` (stroke samples per
+    template), ``val_fraction`` / ``split_seed`` (the split of scikit-learn's digits whose training
+    part are templates and whose held-out part validates), ``chunk`` (states per batch).
     """
 
     kind = "chamfer"
+    max_random = 0.01  # calibration: at most 1 % of random arrangements recognized (issue 21)
 
-    def __init__(self, core: Any, threshold: float = math.nan, *, templates: str = "digits:train", k: int = 3,
+    def __init__(self, core: Any, threshold: float = math.nan, *, templates: str = "digits+mnist", k: int = 3,
                  points: int = 32, val_fraction: float = 0.2, split_seed: int = 0, chunk: int = 64):
         super().__init__(core, threshold, templates=templates, k=k, points=points, val_fraction=val_fraction,
                          split_seed=split_seed, chunk=chunk)
@@ -188,9 +296,20 @@ class ChamferJudge(Judge):
                 "env_params": {"width": int(p.width), "height": int(p.height), "n_pixels": int(p.n_pixels)}}
 
     def calibration_creations(self, core: Any, rng: np.random.Generator) -> tuple[np.ndarray, list[str]]:
-        """Every held-out registered digit of the split the templates leave out."""
-        return core.true_creations(rng, 10 ** 6, "heldout", val_fraction=self.val_fraction,
-                                   split_seed=self.split_seed)
+        """Every held-out registered digit of the sets :meth:`validation_sets` names, pooled."""
+        sets = list(self.validation_sets(core, rng).values())
+        return np.concatenate([s for s, _ in sets]), [name for _, names in sets for name in names]
+
+    def validation_sets(self, core: Any, rng: np.random.Generator) -> dict[str, tuple[np.ndarray, list[str]]]:
+        """Held-out registered digits the templates leave out: ``"digits"``, scikit-learn's held-out
+        split (every one), and, for templates with MNIST, ``"mnist"``, the bundled held-out MNIST
+        test images; each registered to ``core``'s grid (A.1.1) as the env's true creations are."""
+        out = {"digits": core.true_creations(rng, 10 ** 6, "heldout", val_fraction=self.val_fraction,
+                                             split_seed=self.split_seed)}
+        if self.templates in ("digits+mnist", "mnist"):
+            out["mnist"] = registered_states(core, mnist_judge_data()["validation_images"], rng), [
+                str(int(v)) for v in mnist_judge_data()["validation_labels"]]
+        return out
 
     def damaged_creations(self, core: Any, states: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """"k strays": the creations with k of their objects moved to random free cells (k = 1, 2, 4)."""
