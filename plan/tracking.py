@@ -39,7 +39,7 @@ from typing import Any, Literal, Optional
 
 import numpy as np
 
-from flatplay import atomic
+from flatplay import atomic, runs
 from flatplay.errors import ConfigError, FlatplayError
 
 MODES = ("online", "offline", "disabled")
@@ -220,15 +220,15 @@ class PlanTracker:
         import wandb
 
         run_dir = Path(run_dir)
-        if summary is None and (run_dir / "summary.json").is_file():
-            summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+        if summary is None:
+            summary = runs.read_summary(run_dir)
         media: dict[str, Any] = {}
-        if (run_dir / "final.png").is_file():
-            media["final"] = wandb.Image(str(run_dir / "final.png"), caption=_caption(summary))
-        if (run_dir / "animation.gif").is_file():
-            media["animation"] = wandb.Video(str(run_dir / "animation.gif"), format="gif")
-        if (run_dir / "rewards.png").is_file():
-            media["rewards_plot"] = wandb.Image(str(run_dir / "rewards.png"))
+        if (run_dir / runs.FINAL).is_file():
+            media["final"] = wandb.Image(str(run_dir / runs.FINAL), caption=_caption(summary))
+        if (run_dir / runs.ANIMATION).is_file():
+            media["animation"] = wandb.Video(str(run_dir / runs.ANIMATION), format="gif")
+        if (run_dir / runs.REWARDS).is_file():
+            media["rewards_plot"] = wandb.Image(str(run_dir / runs.REWARDS))
         if media:
             step = int((summary or {}).get("steps", self.last_step))
             self.run.log(media, step=max(step, self.last_step))
