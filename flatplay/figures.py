@@ -205,6 +205,15 @@ def move_group(state: np.ndarray, rng: np.random.Generator, pieces, max_tries: i
     return out
 
 
+def legal(states: np.ndarray) -> np.ndarray:
+    """``bool [N]``: every corner inside the unit canvas and no two pieces overlapping (touching is
+    allowed), as the env requires of every state it reaches."""
+    verts = geo.piece_vertices(np.asarray(states, dtype=np.float64)[:, :28].reshape(-1, 7, 4))
+    inside = geo.inside_box(verts, (0.0, 0.0, 1.0, 1.0)).reshape(len(verts), -1).all(1)
+    i, j = np.triu_indices(7, 1)
+    return inside & ~geo.overlaps(verts[:, i], verts[:, j]).any(1)
+
+
 def nudge_pieces(state: np.ndarray, rng: np.random.Generator, pieces, shift: np.ndarray, turn: np.ndarray,
                  max_tries: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The figure with each piece of ``pieces`` moved off its slot by about ``shift[k]`` canvas units
@@ -265,3 +274,77 @@ def assembly_weight(errors: np.ndarray, sigma: float) -> np.ndarray:
     ``exp(-(e / sigma)^2)`` for its corner error ``e`` (:func:`nudge_pieces`): 1 for the figure,
     falling smoothly as pieces leave their slots, 0 when none is near."""
     return (piece_area_fractions() * np.exp(-(np.asarray(errors) / sigma) ** 2)).sum(-1)
+
+
+# --- how much an arrangement is like a figure, from poses (issue 20's graded targets) --------------
+#: Corner relabellings ``[r, 4]`` under which each piece's padded corners map onto the same point set
+#: by a rotation (triangles: none but the identity; square: quarter turns; parallelogram: half turn).
+_SYMMETRIES = [np.array([[0, 1, 2, 3]])] * 5 + [np.array([[(i + r) % 4 for i in range(4)] for r in range(4)]),
+                                                np.array([[0, 1, 2, 3], [2, 3, 0, 1]])]
+#: Pieces that are the same shape (the two large and the two small triangles) may swap slots.
+_TWINS = [(0, 1), (1, 0), (2,), (4, 3), (3, 4), (5,), (6,)]
+
+
+def _anchors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ways one piece can say where a whole figure lies: ``(piece j [A], slot k [A], corner
+    relabelling [A, 4])`` (a piece in its own slot or its twin's, under each of its symmetries)."""
+    rows = [(j, k, perm) for j in range(7) for k in sorted(set(_TWINS[j]) | {j}) for perm in _SYMMETRIES[j]]
+    return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.stack([r[2] for r in rows]))
+
+
+def _candidates() -> tuple[np.ndarray, np.ndarray]:
+    """Per piece, the slots and relabellings it may fill: ``(slot [7, M], relabelling [7, M, 4])``,
+    padded to ``M`` by repeating the first."""
+    rows = [[(q, perm) for q in sorted(set(_TWINS[p]) | {p}) for perm in _SYMMETRIES[p]] for p in range(7)]
+    m = max(len(r) for r in rows)
+    rows = [r + [r[0]] * (m - len(r)) for r in rows]
+    return (np.array([[q for q, _ in r] for r in rows]), np.array([[perm for _, perm in r] for r in rows]))
+
+
+_ANCHORS = _anchors()
+_CANDIDATES = _candidates()
+
+
+def figure_likeness(states: np.ndarray, sigma: float, names: list[str] | None = None,
+                    chunk: int = 256) -> np.ndarray:
+    """``[N, F]`` how far each state (``[N, D]`` Tangram states, all seven pieces) has come towards
+    assembling each library figure (default all), in [0, 1], from the poses alone.
+
+    For a figure, every piece of the state in turn is taken to be in its slot (the two large and the
+    two small triangles may swap, symmetric pieces count every symmetric way): that fixes where and
+    at what angle the figure would lie (a 2-D Procrustes fit of the slot's corners to the piece's).
+    The other pieces are then counted by their area share, each with ``exp(-(e / sigma)^2)`` of its
+    mean corner distance ``e`` from its slot in that figure (:func:`assembly_weight`), and the
+    anchor's own share is taken out: ``(W - a_j) / (1 - a_j)``. The likeness is the best over the
+    anchors: 1 for the figure itself wherever it lies and however it is turned, falling smoothly
+    as pieces leave their slots, about 0 for a random arrangement (no two pieces as in the figure).
+    """
+    states = np.asarray(states, dtype=np.float64)
+    names = figure_names() if names is None else list(names)
+    area = piece_area_fractions()
+    corners = geo.piece_vertices(states[:, :28].reshape(-1, 7, 4))  # [N, 7, 4, 2]
+    j, k, perm = _ANCHORS
+    cand_slot, cand_perm = _CANDIDATES
+    out = np.zeros((len(states), len(names)))
+    for f, name in enumerate(names):
+        slots = geo.piece_vertices(figure_poses(name))  # [7, 4, 2]
+        src = slots[k[:, None], perm]  # [A, 4, 2]: each anchor's slot corners in the piece's corner order
+        sc = src.mean(1)  # [A, 2]
+        a = src - sc[:, None]
+        rel = slots[None] - sc[:, None, None]  # [A, 7, 4, 2] the figure about each anchor's slot centre
+        for start in range(0, len(states), chunk):
+            c = corners[start:start + chunk]  # [n, 7, 4, 2]
+            dst = c[:, j]  # [n, A, 4, 2]
+            dc = dst.mean(2)  # [n, A, 2]
+            b = dst - dc[:, :, None]
+            theta = np.arctan2((a[None, ..., 0] * b[..., 1] - a[None, ..., 1] * b[..., 0]).sum(-1),
+                               (a[None, ..., 0] * b[..., 0] + a[None, ..., 1] * b[..., 1]).sum(-1))  # [n, A]
+            cos, sin = np.cos(theta)[..., None, None], np.sin(theta)[..., None, None]
+            moved = np.stack([cos * rel[None, ..., 0] - sin * rel[None, ..., 1],
+                              sin * rel[None, ..., 0] + cos * rel[None, ..., 1]], -1) + dc[:, :, None, None]
+            # [n, A, 7, M, 4, 2]: each piece against each slot it may fill, in each corner order
+            options = moved[:, :, cand_slot[..., None], cand_perm]
+            err = np.linalg.norm(c[:, None, :, None] - options, axis=-1).mean(-1).min(-1)  # [n, A, 7]
+            w = assembly_weight(err, sigma)  # [n, A]
+            out[start:start + chunk, f] = np.clip(((w - area[j]) / (1.0 - area[j])).max(1), 0.0, 1.0)
+    return out

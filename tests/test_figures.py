@@ -122,8 +122,66 @@ def test_nudged_training_targets_grow_as_pieces_come_home():
     tr, _ = split_indices(len(states), dm.hparams.val_fraction, dm.hparams.seed)
     pick, drawn, errors = nudged_figures(states[tr], np.random.default_rng(3 + 6), 40, 0.005, 0.25, 0.25)
     assert_legal(TangramCore(), drawn)
-    w = assembly_weight(errors, 0.03) ** 2.0
+    w = assembly_weight(errors, 0.03) ** 1.0
     expect = np.repeat(((1 - w) / 11)[:, None], 11, axis=1)
     expect[np.arange(40), labels[tr][pick]] += w
     assert np.allclose(nudged, expect, atol=1e-6)
     assert w.std() > 0.05  # graded, not all or nothing
+
+
+def test_figure_likeness_by_hand():
+    """1 for a figure wherever it lies and however it is turned; one large triangle (1/4 of the area)
+    far from its slot leaves the best anchor (a small piece, 1/16) with (3/4 - 1/16) / (15/16)."""
+    from flatplay.figures import figure_likeness, place_figure, rotate_figure
+
+    core = TangramCore()
+    rng = np.random.default_rng(0)
+    house = figure_state("house", core)
+    moved = [place_figure(house, rng, 1.0) for _ in range(3)] + [rotate_figure(house, 0.5)]
+    like = figure_likeness(np.stack(moved), 0.05)
+    names = figure_names()
+    assert like[:, names.index("house")] == pytest.approx(np.ones(4), abs=1e-9)
+    assert (like.argmax(1) == names.index("house")).all()
+    one_away = house.copy()
+    one_away[:28].reshape(7, 4)[0, :2] = (0.9, 0.1)  # a large triangle to a far corner, nowhere near a slot
+    value = figure_likeness(one_away[None], 0.02, ["house"])[0, 0]
+    assert value == pytest.approx((0.75 - 1 / 16) / (15 / 16), abs=1e-6)
+    random = figure_likeness(core.reset(rng, 100), 0.05)
+    assert random.max() < 0.5 and np.median(random.max(1)) < 0.2  # no random arrangement is half a figure
+
+
+def test_likeness_training_data_is_valid_and_labelled_by_its_likeness():
+    from flatplay.figures import figure_likeness
+    from train.datamodules import ClipRendersDataModule
+
+    dm = ClipRendersDataModule(labelled="figures", env="tangram", random_size=0, val_random=2, image_size=32,
+                               figure_augmentations=1, likeness_size=40, likeness_sigma=0.08, seed=2)
+    states, targets = dm.likeness_states(40, 9)
+    assert_legal(TangramCore(), states)
+    assert np.allclose(targets.sum(1), 1.0)
+    like = figure_likeness(states, 0.08, dm.categories)
+    assert (targets.argmax(1)[like.max(1) > 0.01] == like.argmax(1)[like.max(1) > 0.01]).all()
+    assert np.allclose(targets.max(1) - targets.min(1), like.max(1))  # w = L ** nudge_power (1)
+    assert like[:20].max(1).mean() > like[20:].max(1).mean()  # nudged figures above random and heaps
+
+
+def test_mined_states_can_be_labelled_by_their_likeness(tmp_path):
+    """negatives_target='likeness': the planner's own states get the likeness targets, not uniform."""
+    from train.datamodules import ClipRendersDataModule
+
+    core = TangramCore()
+    house = figure_state("house", core)
+    states = np.stack([house, core.reset(np.random.default_rng(0), 1)[0]])
+    np.savez(tmp_path / "mined.npz", states=states, env=np.array("tangram"))
+    kw = dict(labelled="figures", env="tangram", random_size=0, val_random=2, image_size=32, figure_augmentations=1,
+              negatives=[str(tmp_path / "mined.npz")])
+    dm = ClipRendersDataModule(**kw, negatives_target="likeness")
+    dm.setup()
+    target = dm._tensors["train"][1][-2:].numpy()
+    assert target[0].argmax() == dm.categories.index("house") and target[0].max() == pytest.approx(1.0)
+    assert np.allclose(target, dm.likeness_targets(states))
+    uniform = ClipRendersDataModule(**kw)  # the default: uniform targets (class index -1)
+    uniform.setup()
+    assert (uniform._tensors["train"][1][-2:] == -1).all()
+    with pytest.raises(ConfigError, match="negatives_target"):
+        ClipRendersDataModule(**kw, negatives_target="judge")

@@ -35,7 +35,7 @@ from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, figure_bounds, figure_names,
-                              figure_state, jitter_pieces, mirror_figure, move_group, nudged_figures,
+                              figure_likeness, figure_state, jitter_pieces, legal, mirror_figure, move_group, nudged_figures,
                               piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.npz import load_npz
@@ -242,10 +242,21 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             to ``nudge_max_turn`` (units of pi) times that distance over ``nudge_max_shift``, every
             state valid (:func:`flatplay.figures.nudge_pieces`); the target is
             ``w * onehot + (1 - w) * uniform`` with ``w = assembly_weight(errors, nudge_sigma) **
-            partial_power`` (:func:`flatplay.figures.assembly_weight`: the area share of the pieces
+            nudge_power`` (:func:`flatplay.figures.assembly_weight`: the area share of the pieces
             near their slots, each weighted by ``exp(-(e / sigma)^2)`` of its corner error). Unlike
             the partial figures, whose pieces are either in place or gone, these give a slope: the
             nearer each piece to its slot, the surer the target.
+        likeness_size: arrangements anywhere between a random arrangement and a figure, labelled by how
+            far they have come towards the figure they are most like (``labelled="figures"``): a half
+            are figures of the training split, turned by any angle up to ``likeness_rotation`` (units
+            of pi), with 1..7 pieces nudged by distances drawn log-uniformly from ``[nudge_min_shift,
+            likeness_max_shift]``; a quarter random arrangements of the reset distribution; a quarter
+            those with 2..6 pieces heaped into one box. Each is labelled by
+            :func:`flatplay.figures.figure_likeness` (poses only: every piece in turn fixes where the
+            figure would lie, the others count by area with ``exp(-(e / likeness_sigma)^2)`` of
+            their corner error): the target is ``w * onehot(best) + (1 - w) * uniform``, ``w =
+            L_best ** nudge_power``. A slope from any arrangement towards the figures, anywhere on
+            the canvas, under any rotation.
         heap_size: random arrangements of the reset distribution with 2 to 5 of their pieces heaped
             into one random box of side 0.15 to 0.3 (``labelled="figures"``): clusters of pieces
             that form no figure, with uniform targets like the random renders.
@@ -261,7 +272,10 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         negatives: ``.npz`` files of env states (``states [N, D]``, e.g. the reward model's false
             positives in free play: ``flatplay judge RUN_DIR... --false-positives FILE.npz``), each
             state rendered once and given a uniform target like the random renders: hard negatives
-            that the planner found, not the reset distribution.
+            that the planner found, not the reset distribution. ``negatives_target="likeness"``
+            (``labelled="figures"``) labels them instead as the likeness data is labelled
+            (:func:`flatplay.figures.figure_likeness`): the planner's own states, told how much of a
+            figure they really are.
 
     With ``partial_size > 0`` or ``nudge_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
     labelled images, uniform for random renders, the mix for partial figures), otherwise class
@@ -278,7 +292,10 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                  partial_power: float = 2.0, partial_near: float = 0.1, heap_size: int = 0, background_size: int = 0,
                  background_pieces: int = 2, negatives: list[str] | None = None,
                  crop: dict[str, float] | None = None, nudge_size: int = 0, nudge_min_shift: float = 0.005,
-                 nudge_max_shift: float = 0.25, nudge_max_turn: float = 0.25, nudge_sigma: float = 0.03):
+                 nudge_max_shift: float = 0.25, nudge_max_turn: float = 0.25, nudge_sigma: float = 0.03,
+                 nudge_power: float = 1.0, likeness_size: int = 0, likeness_sigma: float = 0.08,
+                 likeness_max_shift: float = 0.6, likeness_rotation: float = 1.0,
+                 negatives_target: str = "uniform"):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(max_shift is None or max_shift >= 0, f"max_shift must be >= 0 or None (anywhere), got {max_shift}")
@@ -295,9 +312,18 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         check(nudge_size >= 0, f"nudge_size must be >= 0, got {nudge_size}")
         check(0 < nudge_min_shift <= nudge_max_shift, "nudge_min_shift and nudge_max_shift must satisfy "
               f"0 < min <= max, got {nudge_min_shift}, {nudge_max_shift}")
-        check(nudge_max_turn >= 0 and nudge_sigma > 0,
-              f"nudge_max_turn must be >= 0 and nudge_sigma > 0, got {nudge_max_turn}, {nudge_sigma}")
-        for name, value in (("partial_size", partial_size), ("nudge_size", nudge_size), ("heap_size", heap_size),
+        check(nudge_max_turn >= 0 and nudge_sigma > 0 and nudge_power > 0, "nudge_max_turn must be >= 0, "
+              f"nudge_sigma and nudge_power > 0, got {nudge_max_turn}, {nudge_sigma}, {nudge_power}")
+        check(negatives_target in ("uniform", "likeness"),
+              f"negatives_target must be 'uniform' or 'likeness', got {negatives_target!r}")
+        check(negatives_target == "uniform" or labelled == "figures",
+              "negatives_target='likeness' needs labelled='figures' (Tangram figures)")
+        check(likeness_size >= 0 and likeness_sigma > 0 and likeness_max_shift >= nudge_min_shift
+              and likeness_rotation >= 0, "likeness_size must be >= 0, likeness_sigma > 0, likeness_max_shift >= "
+              f"nudge_min_shift and likeness_rotation >= 0, got {likeness_size}, {likeness_sigma}, "
+              f"{likeness_max_shift}, {likeness_rotation}")
+        for name, value in (("partial_size", partial_size), ("nudge_size", nudge_size),
+                            ("likeness_size", likeness_size), ("heap_size", heap_size),
                             ("background_size", background_size)):
             check(value == 0 or labelled == "figures", f"{name} needs labelled='figures' (Tangram figures)")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
@@ -502,22 +528,67 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         h = self.hparams
         pick, out, errors = nudged_figures(states, np.random.default_rng(seed), n, h.nudge_min_shift,
                                            h.nudge_max_shift, h.nudge_max_turn)
-        w = (assembly_weight(errors, h.nudge_sigma) ** h.partial_power).astype(np.float32)
+        w = (assembly_weight(errors, h.nudge_sigma) ** h.nudge_power).astype(np.float32)
         targets = np.repeat(((1.0 - w) / width)[:, None], width, axis=1)
         targets[np.arange(n), labels[pick]] += w
         images = self._render_figures(out, zoom[pick])
         return [torch.from_numpy(images), torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
 
-    def _heaps(self, n: int, seed: int) -> list[torch.Tensor]:
-        """``[x, target -1, labelled False]``: random arrangements with a few pieces heaped together."""
-        rng = np.random.default_rng(seed)
+    def _heap_states(self, rng: np.random.Generator, n: int, sides=(0.15, 0.3), counts=(2, 6),
+                     legal_only: bool = False) -> np.ndarray:
+        """Random arrangements with ``counts[0]..counts[1] - 1`` pieces heaped into one random box.
+        ``legal_only``: every state legal (a heap whose pieces could not all be placed without overlap
+        is drawn again, up to 20 times, then left as the random arrangement it started from);
+        otherwise a piece that found no free place may overlap (``displace_pieces``' fallback)."""
         states = self.core.reset(rng, n)
         for i in range(n):
-            side = rng.uniform(0.15, 0.3)
-            x0, y0 = rng.uniform(0.0, 1.0 - side, size=2)
-            pieces = rng.choice(7, size=int(rng.integers(2, 6)), replace=False)
-            states[i] = displace_pieces(states[i], rng, pieces, (x0, y0, x0 + side, y0 + side))
+            for _ in range(20 if legal_only else 1):
+                side = rng.uniform(*sides)
+                x0, y0 = rng.uniform(0.0, 1.0 - side, size=2)
+                pieces = rng.choice(7, size=int(rng.integers(*counts)), replace=False)
+                heap = displace_pieces(states[i], rng, pieces, (x0, y0, x0 + side, y0 + side))
+                if not legal_only or legal(heap[None])[0]:
+                    states[i] = heap
+                    break
+        return states
+
+    def _heaps(self, n: int, seed: int) -> list[torch.Tensor]:
+        """``[x, target -1, labelled False]``: random arrangements with a few pieces heaped together."""
+        states = self._heap_states(np.random.default_rng(seed), n)
         return _batch(torch.from_numpy(self._render_figures(states, np.ones(n))), None)
+
+    def likeness_targets(self, states: np.ndarray) -> np.ndarray:
+        """``[n, C]``: ``w * onehot(best) + (1 - w) * uniform`` over the figure classes, ``w = L_best **
+        nudge_power`` with ``L = figure_likeness(states, likeness_sigma)``."""
+        h = self.hparams
+        likeness = figure_likeness(states, h.likeness_sigma, self.categories)
+        w = likeness.max(1) ** h.nudge_power
+        targets = np.repeat(((1.0 - w) / len(self.categories))[:, None], len(self.categories), axis=1)
+        targets[np.arange(len(states)), likeness.argmax(1)] += w
+        return targets
+
+    def likeness_states(self, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(states [n, D], targets [n, C])`` of the likeness data (see the class docstring; the
+        C figure classes, without the background class)."""
+        h = self.hparams
+        rng = np.random.default_rng(seed)
+        n_fig, n_rand = n // 2, n // 4
+        bases = np.stack([place_figure(figure_state(name, self.core), rng, h.likeness_rotation)
+                          for name in self.categories for _ in range(8)])
+        _, figs, _ = nudged_figures(bases, rng, n_fig, h.nudge_min_shift, h.likeness_max_shift, h.nudge_max_turn)
+        states = np.concatenate([figs, self.core.reset(rng, n_rand),
+                                 self._heap_states(rng, n - n_fig - n_rand, (0.15, 0.35), (2, 7), legal_only=True)])
+        return states, self.likeness_targets(states)
+
+    def _likeness(self, n: int, seed: int, width: int, states: np.ndarray | None = None) -> list[torch.Tensor]:
+        """``[x, soft target [n, width], labelled False]``: the likeness data (or ``states`` labelled
+        by their likeness)."""
+        states, targets = self.likeness_states(n, seed) if states is None else (states, self.likeness_targets(states))
+        n = len(states)
+        soft = np.zeros((n, width), np.float32)
+        soft[:, :targets.shape[1]] = targets
+        images = self._render_figures(states, np.ones(n))
+        return [torch.from_numpy(images), torch.from_numpy(soft), torch.zeros(n, dtype=torch.bool)]
 
     def _background(self, n: int, seed: int) -> list[torch.Tensor]:
         """``[x, target = num_classes, labelled True]``: (almost) empty canvases, 0 to
@@ -595,16 +666,20 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             parts_train.append(self._background(h.background_size, h.seed + 4))
         if h.heap_size:
             parts_train.append(self._heaps(h.heap_size, h.seed + 5))
-        if self._negative_states:
+        if self._negative_states and h.negatives_target == "uniform":
             parts_train.append(self._negatives())
         check(parts_train, "ClipRendersDataModule: no training data (labelled='none' and random_size=0)")
-        if h.partial_size or h.nudge_size:
+        if h.partial_size or h.nudge_size or h.likeness_size or h.negatives_target == "likeness":
             width = self.num_classes + int(self.background)
             parts_train = [_soft(p, width) for p in parts_train]
             if h.partial_size:
                 parts_train.append(self._partial(states[tr], labels[tr], zoom[tr], h.partial_size, h.seed + 3, width))
             if h.nudge_size:
                 parts_train.append(self._nudged(states[tr], labels[tr], zoom[tr], h.nudge_size, h.seed + 6, width))
+            if h.likeness_size:
+                parts_train.append(self._likeness(h.likeness_size, h.seed + 7, width))
+            if self._negative_states and h.negatives_target == "likeness":
+                parts_train.append(self._likeness(0, 0, width, np.concatenate(self._negative_states)))
         self._tensors = {"train": _cat(parts_train), "val_fp": self._random(h.val_random, h.seed + 2)}
         if val_tp is not None:
             self._tensors["val_tp"] = val_tp

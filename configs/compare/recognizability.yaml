@@ -31,3 +31,16 @@ envs:
       - id: base
         label: "builtin:tangram-base"           # stage 1: plain contrastive, no penalty, no random data
         scorer: builtin:tangram-base
+  - name: tangram_rair
+    title: Tangram, semantics + RaIR (lambda = 1, Section 3.5.2)
+    plan: configs/plan/demo_tangram.yaml  # the same planner and steps as the row above, plus RaIR (2.29)
+    overrides:
+      reward.regularity.weight: 1.0       # lambda = 1 from the first step, as in Section 3.5.2
+      reward.regularity.params: {precision: 28, granularity: 1, bidirectional: false, normalize: true, entities: vertices}
+    models:
+      - id: finetuned
+        label: "builtin:tangram (fine-tuned) + RaIR"
+        scorer: builtin:tangram
+      - id: base
+        label: "builtin:tangram-base + RaIR"
+        scorer: builtin:tangram-base
