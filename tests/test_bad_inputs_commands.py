@@ -13,10 +13,13 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from test_bad_inputs import _train, mnist, refused  # noqa: F401  (mnist: the module fixture)
 
@@ -216,3 +219,88 @@ def test_train_removes_the_checkpoint_temp_an_interrupted_run_left(tmp_path, mni
     assert main(_train(mnist, tmp_path / "runs")) == 0
     assert not left.exists() and keep.exists()
     assert (root / "version_1" / "checkpoints" / "last.ckpt").exists()
+
+
+# --- property-based: any damage to any file of a run directory ------------------------------------------
+JSON = st.recursive(st.none() | st.booleans() | st.integers(-10 ** 12, 10 ** 12) | st.floats() | st.text(max_size=6),
+                    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
+                                                                                max_size=3), max_leaves=6)
+RUN_FILES = ("config.yaml", "steps.jsonl", "summary.json", "trajectory.npz", "resume.npz", "final.png",
+             "animation.gif", "rewards.png")
+
+
+def _damage(data, folder: Path) -> str:
+    """Damage one file of the run directory ``folder`` the way hypothesis draws it; its name."""
+    name = data.draw(st.sampled_from(RUN_FILES), label="file")
+    path = folder / name
+    raw = path.read_bytes()
+    how = data.draw(st.sampled_from(["truncate", "flip", "random", "empty", "delete", "folder", "edit"]), label="how")
+    if how == "edit" and name in ("steps.jsonl", "summary.json", "config.yaml"):  # parses, any value anywhere
+        import yaml
+
+        lines = raw.decode().splitlines() if name == "steps.jsonl" else [raw.decode()]
+        i = data.draw(st.integers(0, len(lines) - 1), label="line")
+        record = yaml.safe_load(lines[i])  # JSON is YAML
+        section = record
+        while isinstance(section, dict) and section and data.draw(st.booleans(), label="deeper"):
+            inner = section[data.draw(st.sampled_from(sorted(section)), label="into")]
+            if not isinstance(inner, dict) or not inner:
+                break
+            section = inner
+        section[data.draw(st.sampled_from(sorted(section)), label="key")] = data.draw(JSON, label="value")
+        dump = yaml.safe_dump(record) if name == "config.yaml" else json.dumps(record)
+        lines[i] = dump
+        path.write_text("\n".join(lines) + "\n")
+        return f"{name}: edit"
+    if how == "edit":
+        how = "flip"
+    if how == "truncate":
+        path.write_bytes(raw[: data.draw(st.integers(0, max(len(raw) - 1, 0)), label="keep")])
+    elif how == "flip":
+        at = data.draw(st.integers(0, len(raw) - 1), label="at")
+        path.write_bytes(raw[:at] + bytes([raw[at] ^ data.draw(st.integers(1, 255), label="bits")]) + raw[at + 1:])
+    elif how == "random":
+        path.write_bytes(data.draw(st.binary(max_size=64), label="bytes"))
+    elif how == "empty":
+        path.write_bytes(b"")
+    elif how == "delete":
+        path.unlink()
+    else:
+        path.unlink()
+        path.mkdir()
+    return f"{name}: {how}"
+
+
+@given(data=st.data())
+def test_view_and_judge_keep_the_contract_on_any_damaged_run_file(run_dir, data):
+    """``flatplay view`` always writes its site (exit 0; what it could not read is a note line) and
+    ``flatplay judge`` either judges the run or refuses in one line (exit 2); neither tracebacks."""
+    import contextlib
+    import io
+
+    from flatplay.cli import main
+
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "run"
+        shutil.copytree(run_dir, copy)
+        what = _damage(data, copy)
+        for argv in (["view", str(copy), "--out", str(Path(tmp) / "site")], ["judge", str(copy)]):
+            out, err = io.StringIO(), io.StringIO()
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                try:
+                    rc = main(argv)
+                except SystemExit as e:  # pragma: no cover - a usage error would show here
+                    rc = e.code
+            text = err.getvalue()
+            assert "Traceback" not in text, (what, text)
+            lines = text.strip().splitlines()
+            if argv[0] == "view":
+                if rc == 2:  # the folder no longer looks like a run directory at all
+                    assert len(lines) == 1 and "holds no runs" in lines[0], (what, text)
+                else:
+                    assert rc == 0 and all(ln.startswith("flatplay view: note: ") for ln in lines), (what, text)
+                    assert (Path(tmp) / "site" / "index.html").is_file()
+            else:
+                assert rc in (0, 2), (what, rc, text)
+                if rc == 2:
+                    assert len(lines) == 1 and lines[0].startswith("flatplay judge: error: "), (what, text)

@@ -78,14 +78,26 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def number(value: Any) -> float:
+    """``value`` if it is a finite number, else 0 (a damaged step record may hold anything)."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return value if ok else 0
+
+
+def section(config: dict[str, Any], key: str) -> dict[str, Any]:
+    """``config[key]`` when it is a mapping, else ``{}`` (a damaged config.yaml may hold anything)."""
+    value = config.get(key)
+    return value if isinstance(value, dict) else {}
+
+
 def run_fields(run: Run, summary: dict[str, Any] | None, steps: list[dict[str, Any]],
                config: dict[str, Any]) -> dict[str, Any]:
     """The flat fields of one run (before the config differences are added)."""
     fields: dict[str, Any] = {"name": run.label, "group": run.group, "setting": run.setting,
                               "seed": run.seed, "status": "finished" if run.complete else "incomplete",
-                              "env": (config.get("env") or {}).get("name")}
+                              "env": section(config, "env").get("name")}
     if fields["seed"] is None:
-        fields["seed"] = (config.get("run") or {}).get("seed")
+        fields["seed"] = section(config, "run").get("seed")
     if summary:
         fields.update({k: v for k, v in flatten(summary).items() if k not in fields or fields[k] is None})
     elif steps:  # an unfinished run: what its last step says
@@ -94,8 +106,8 @@ def run_fields(run: Run, summary: dict[str, Any] | None, steps: list[dict[str, A
                                                  ("reward", "terms", "weights", "top_class", "top_prob",
                                                   "entropy", "rair")}).items()})
         fields["steps"] = last.get("step")
-        fields["evaluations"] = sum(int(r.get("evaluations", 0)) for r in steps)
-        fields["planning_seconds"] = sum(float(r.get("seconds", 0.0)) for r in steps)
+        fields["evaluations"] = sum(number(r.get("evaluations")) for r in steps)
+        fields["planning_seconds"] = sum(number(r.get("seconds")) for r in steps)
     evaluations, seconds = fields.get("evaluations"), fields.get("planning_seconds")
     if isinstance(evaluations, (int, float)) and isinstance(seconds, (int, float)) and seconds > 0:
         fields["evals_per_s"] = evaluations / seconds
@@ -160,7 +172,7 @@ def step_rows(steps: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in steps:
         row = flatten({k: v for k, v in r.items() if k != "action"})
         if isinstance(r.get("action"), list):
-            row["action"] = [round(float(a), 4) for a in r["action"]]
+            row["action"] = [round(a, 4) if number(a) == a else None for a in r["action"]]
         evals, secs = r.get("evaluations"), r.get("seconds")
         if isinstance(evals, (int, float)) and isinstance(secs, (int, float)) and secs > 0:
             row["evals_per_s"] = evals / secs

@@ -171,7 +171,7 @@ def _write_run_files(src: Path, d: Path, entry: dict[str, Any]) -> None:
     entry["config_text"] = text or "(config.yaml could not be read)"
     core = _attempt(problems, R.core_of, config, src / R.CONFIG) if config else None
     states = _attempt(problems, R.read_states, src, core) if core is not None else None
-    last_step = max((int(r.get("step", 0)) for r in entry["steps"]), default=0)
+    last_step = int(max((D.number(r.get("step")) for r in entry["steps"]), default=0))
     entry["n_steps"] = max(len(states) - 1 if states is not None else 0, last_step) \
         if (states is not None or entry["steps"]) else None
     entry["frames"] = None
