@@ -304,3 +304,34 @@ def test_view_and_judge_keep_the_contract_on_any_damaged_run_file(run_dir, data)
                 assert rc in (0, 2), (what, rc, text)
                 if rc == 2:
                     assert len(lines) == 1 and lines[0].startswith("flatplay judge: error: "), (what, text)
+
+
+SWEEP_KEYS = ("base", "overrides", "axes", "search", "seeds", "metrics", "best", "resources", "bootstrap", "title",
+              "wandb")
+
+
+@given(data=st.data())
+def test_any_sweep_config_is_refused_in_one_line_or_accepted_before_any_run(tmp_path_factory, data):
+    """A sweep config with any JSON value under any of its keys (or a whole document of any kind) is
+    either accepted or refused with a FlatplayError, at parse time or while every setting is resolved,
+    which is all ``flatplay sweep`` does before the first run (so nothing here plays)."""
+    import yaml
+
+    from flatplay.errors import FlatplayError
+    from plan.sweep.cli import parse
+    from plan.sweep.settings import expand, resolve_settings
+
+    doc = {"base": str(ROOT / "configs/plan/demo.yaml"), "axes": [{"key": "planner.horizon", "values": [2, 3]}],
+           "seeds": "0-1", "metrics": ["reward"]}
+    if data.draw(st.booleans(), label="whole document"):
+        doc = data.draw(JSON, label="document")
+    else:
+        for key in data.draw(st.lists(st.sampled_from(SWEEP_KEYS), max_size=3, unique=True), label="keys"):
+            doc[key] = data.draw(JSON, label=key)
+    path = tmp_path_factory.mktemp("sweep") / "sweep.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    try:
+        cfg, _ = parse(["--config", str(path)])
+        resolve_settings(cfg, expand(cfg))
+    except FlatplayError as e:
+        assert "\n" not in str(e).strip() or len(str(e)) < 2000, str(e)

@@ -100,6 +100,9 @@ def _build(cls, data: Any, where: str):
         raise ConfigError(f"{where}: {e}") from None
 
 
+REQUIRED_VALUES = ("base", "axes", "overrides", "search", "seeds", "metrics", "best", "resources", "bootstrap")
+
+
 def parse(argv: list[str]) -> tuple[SweepConfig, Any]:
     """Parse ``flatplay sweep`` arguments into (SweepConfig, namespace); one-line errors."""
     check_config_files(argv, holds="base, axes, seeds, metrics, ...")
@@ -111,6 +114,9 @@ def parse(argv: list[str]) -> tuple[SweepConfig, Any]:
     except (argparse.ArgumentError, ValueError, TypeError, KeyError) as e:  # jsonargparse's errors
         raise ConfigError(_first_line(e)) from None
     short.apply("sweep", ns)  # FLATPLAY_SHORT=1: the documented-commands test (flatplay.short)
+    for key in REQUIRED_VALUES:  # jsonargparse lets a YAML null through for these
+        if ns[key] is None:
+            raise ConfigError(f"{key} is null; give it a value or leave the key out for its default")
     cfg = SweepConfig(
         base=ns.base,
         axes=[_build(Axis, a, f"axes[{i}]") for i, a in enumerate(ns.axes or [])],
