@@ -150,12 +150,14 @@ def test_sweep_configs_that_cannot_be_a_sweep_are_one_line(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_plan_refuses_a_utf16_config_and_a_negative_weight(tmp_path, capsys):
+def test_a_utf16_config_and_a_negative_weight_are_refused(tmp_path, capsys):
     demo = ROOT / "configs/plan/demo.yaml"
     utf16 = tmp_path / "utf16.yaml"
     utf16.write_bytes(demo.read_text(encoding="utf-8").encode("utf-16"))
     out = tmp_path / "out"
     refused(capsys, ["plan", "--config", utf16, "--out", out], "utf16.yaml: not UTF-8 text")
+    refused(capsys, ["compare", "builtin:digits", "--config", utf16, "--out", out], "utf16.yaml: not UTF-8 text")
+    refused(capsys, ["train", "--config", utf16], "utf16.yaml: not UTF-8 text")
     refused(capsys, ["plan", "--config", demo, "--reward.semantics.weight", "-1", "--out", out],
             r"reward.semantics.weight must be >= 0, got -1.0 \(a negative weight turns the term around")
     refused(capsys, ["plan", "--config", demo, "--reward.regularity.schedule",

@@ -37,7 +37,7 @@ from jsonargparse import ActionConfigFile, ArgumentError, ArgumentParser
 from flatplay import short
 from flatplay.envs import make_core
 from flatplay.atomic import check_output_file, check_output_folder
-from flatplay.errors import ConfigError, argument_error_line, check
+from flatplay.errors import ConfigError, argument_error_line, check, check_config_files
 from flatplay.scorers.fits import check_scorer_fits
 from plan.compare.config import EnvSection, ImageSetEntry, ModelEntry, ResolutionSection
 from plan.compare.models import load_models
@@ -93,6 +93,7 @@ def env_from(cfg_env: EnvSection, scorers: dict) -> tuple[str, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     """``flatplay compare``: parse, load the models, compare, write the report; 0 on success."""
+    check_config_files(list(argv or []), holds="models, env, samples, bootstrap, ...")
     parser = build_parser()
     try:
         ns = parser.parse_args(argv)
