@@ -367,6 +367,9 @@ def fresh_copy(dest: Path, root: Path = ROOT) -> Path:
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(root / rel, dest / rel)
     (dest / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
+    shared = root.parent / "shared"  # ../shared/data/mnist: builtin:digits' training data (CI has it too)
+    if shared.is_dir() and not (dest.parent / "shared").exists():
+        (dest.parent / "shared").symlink_to(shared, target_is_directory=True)
     setup = dest / "scripts" / "setup.sh"
     if setup.exists():  # a script that calls it must not pip-install the copy into the shared .venv
         setup.write_text("#!/usr/bin/env bash\necho 'setup.sh: skipped (the documented-commands test reuses .venv)'\n")
