@@ -160,8 +160,12 @@ def framing(meta: dict[str, Any]) -> bool | float:
     MNIST (its metadata's data source ``mnist:...``), the full frame otherwise (scikit-learn's digits)."""
     from flatplay.registration import MNIST_FILL
 
-    data = (meta.get("train_config") or {}).get("data") or {}
-    source = data.get("source") or data.get("init_args", {}).get("source") if isinstance(data, dict) else None
+    config = meta.get("train_config")  # whatever a file holds: never trusted to be a mapping
+    data = config.get("data") if isinstance(config, dict) else None
+    args = data.get("init_args") if isinstance(data, dict) else None
+    source = data.get("source") if isinstance(data, dict) else None
+    if source is None and isinstance(args, dict):
+        source = args.get("source")
     return MNIST_FILL if isinstance(source, str) and source.startswith("mnist:") else True
 
 
