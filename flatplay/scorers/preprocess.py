@@ -218,9 +218,10 @@ def check_crop(crop: Any, source: str = "crop") -> dict[str, float] | None:
     if crop is None:
         return None
     if not isinstance(crop, dict) or set(crop) != {"min_side", "margin"}:
-        raise ConfigError(f"{source}: expected {{'min_side': (0, 1], 'margin': >= 0}} or null, got {crop!r}"[:200])
+        raise ConfigError(f"{source}: expected {{'min_side': (0, 1], 'margin': [0, 1]}} or null, got {crop!r}"[:200])
     side, margin = crop["min_side"], crop["margin"]
-    if not (isinstance(side, (int, float)) and 0 < side <= 1 and isinstance(margin, (int, float)) and 0 <= margin <= 1):
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
+    if not (number(side) and 0 < side <= 1 and number(margin) and 0 <= margin <= 1):
         raise ConfigError(f"{source}: min_side must lie in (0, 1] and margin in [0, 1], got {side!r}, {margin!r}")
     return {"min_side": float(side), "margin": float(margin)}
 
