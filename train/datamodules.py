@@ -34,9 +34,9 @@ from flatplay.data.scrambled import scrambled_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
-from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, figure_bounds, figure_names,
-                              figure_likeness, figure_state, jitter_pieces, legal, mirror_figure, move_group, nudged_figures,
-                              piece_area_fractions, place_figure)
+from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, figure_bounds, figure_likeness,
+                              figure_names, figure_state, jitter_pieces, legal, mirror_figure, move_group,
+                              nudged_figures, piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.npz import load_npz
 from flatplay.scorers.preprocess import check_crop, content_crop, to_clip_tensor, to_flatnet_tensor
@@ -277,8 +277,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             (:func:`flatplay.figures.figure_likeness`): the planner's own states, told how much of a
             figure they really are.
 
-    With ``partial_size > 0`` or ``nudge_size > 0`` the training targets are probability rows ``[N, K]`` (one-hot for
-    labelled images, uniform for random renders, the mix for partial figures), otherwise class
+    With partial, nudged or likeness data (or likeness-labelled negatives) the training targets are
+    probability rows ``[N, K]`` (one-hot for labelled images, uniform for random renders, the mix for
+    the others), otherwise class
     indices (-1 for random renders); ``K = len(categories) + 1`` with a background class.
     """
 
