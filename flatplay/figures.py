@@ -281,21 +281,21 @@ def assembly_weight(errors: np.ndarray, sigma: float) -> np.ndarray:
 #: by a rotation (triangles: none but the identity; square: quarter turns; parallelogram: half turn).
 _SYMMETRIES = [np.array([[0, 1, 2, 3]])] * 5 + [np.array([[(i + r) % 4 for i in range(4)] for r in range(4)]),
                                                 np.array([[0, 1, 2, 3], [2, 3, 0, 1]])]
-#: Pieces that are the same shape (the two large and the two small triangles) may swap slots.
-_TWINS = [(0, 1), (1, 0), (2,), (4, 3), (3, 4), (5,), (6,)]
+#: The slots each piece may fill: its own, and its twin's for the two large and the two small triangles.
+_SLOTS = [(0, 1), (0, 1), (2,), (3, 4), (3, 4), (5,), (6,)]
 
 
 def _anchors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ways one piece can say where a whole figure lies: ``(piece j [A], slot k [A], corner
     relabelling [A, 4])`` (a piece in its own slot or its twin's, under each of its symmetries)."""
-    rows = [(j, k, perm) for j in range(7) for k in sorted(set(_TWINS[j]) | {j}) for perm in _SYMMETRIES[j]]
+    rows = [(j, k, perm) for j in range(7) for k in _SLOTS[j] for perm in _SYMMETRIES[j]]
     return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.stack([r[2] for r in rows]))
 
 
 def _candidates() -> tuple[np.ndarray, np.ndarray]:
     """Per piece, the slots and relabellings it may fill: ``(slot [7, M], relabelling [7, M, 4])``,
     padded to ``M`` by repeating the first."""
-    rows = [[(q, perm) for q in sorted(set(_TWINS[p]) | {p}) for perm in _SYMMETRIES[p]] for p in range(7)]
+    rows = [[(q, perm) for q in _SLOTS[p] for perm in _SYMMETRIES[p]] for p in range(7)]
     m = max(len(r) for r in rows)
     rows = [r + [r[0]] * (m - len(r)) for r in rows]
     return (np.array([[q for q, _ in r] for r in rows]), np.array([[perm for _, perm in r] for r in rows]))
@@ -314,7 +314,8 @@ def figure_likeness(states: np.ndarray, sigma: float, names: list[str] | None = 
     two small triangles may swap, symmetric pieces count every symmetric way): that fixes where and
     at what angle the figure would lie (a 2-D Procrustes fit of the slot's corners to the piece's).
     The other pieces are then counted by their area share, each with ``exp(-(e / sigma)^2)`` of its
-    mean corner distance ``e`` from its slot in that figure (:func:`assembly_weight`), and the
+    mean corner distance ``e`` from the nearer of its slots in that figure (each twin on its own, so
+    the two may both be nearest one slot; :func:`assembly_weight`), and the
     anchor's own share is taken out: ``(W - a_j) / (1 - a_j)``. The likeness is the best over the
     anchors: 1 for the figure itself wherever it lies and however it is turned, falling smoothly
     as pieces leave their slots, about 0 for a random arrangement (no two pieces as in the figure).

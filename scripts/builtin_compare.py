@@ -88,7 +88,7 @@ def _shapegrid_sets(core, meta):
         ds = grid_dataset(source, (meta.get("render") or {}).get("params"),
                           first=2000 if source.startswith("mnist:") else None)
         sets[f"{source} images"] = np.concatenate(list(render_grid(core, ds.cells, ds.values)))
-    return sets, _softmax, True
+    return sets, _softmax
 
 
 def _tangram_sets(core, meta):
@@ -100,15 +100,16 @@ def _tangram_sets(core, meta):
 
     sets = {"random arrangements": core.render(core.reset(np.random.default_rng(0), 500)),
             "library figures": core.render(np.stack([figure_state(n, core) for n in figure_names()]))}
-    return sets, lambda scorer, images: SemanticsReward(scorer).evaluate(None, images)["probs"], False
+    return sets, lambda scorer, images: SemanticsReward(scorer).evaluate(None, images)["probs"]
 
 
 IMAGE_SETS = {"shapegrid": _shapegrid_sets, "tangram": _tangram_sets}
 
 
-def diff(new_path: str, old_path: str) -> dict[str, dict[str, float]] | None:
-    """Print how two exported models differ on the fixed image sets; return the numbers per set
-    (``max``, ``mean``: |p_new - p_shipped|; ``agree``: top-class agreement), or None without sets."""
+def diff(new_path: str, old_path: str) -> tuple[str | None, dict[str, dict[str, float]] | None]:
+    """Print how two exported models differ on the fixed image sets; return the shipped model's render
+    env and the numbers per set (``max``, ``mean``: |p_new - p_shipped|; ``agree``: top-class
+    agreement), or ``(env, None)`` without sets."""
     import numpy as np
 
     from flatplay.envs import make_core
@@ -118,21 +119,21 @@ def diff(new_path: str, old_path: str) -> dict[str, dict[str, float]] | None:
     render = old.meta.get("render") or {}
     if render.get("env") not in IMAGE_SETS:
         print(f"builtin: {new_path} differs from {old_path} (no render spec to compare outputs on)")
-        return None
+        return render.get("env"), None
     core = make_core(render["env"], **render.get("params", {}))
-    sets, probs, _ = IMAGE_SETS[render["env"]](core, old.meta)
+    sets, probs = IMAGE_SETS[render["env"]](core, old.meta)
     same_arch = new.meta.get("architecture") == old.meta.get("architecture")
     print(f"builtin: {new_path} differs from {old_path}"
           + ("" if same_arch else f" (architecture {new.meta.get('architecture')} vs {old.meta.get('architecture')})"))
     numbers = {}
     for label, images in sets.items():
         p, q = probs(new, images), probs(old, images)
-        d = np.abs(p - q)
+        d, agree = np.abs(p - q), float(np.mean(p.argmax(1) == q.argmax(1)))
         numbers["random" if label == "random arrangements" else "labelled"] = {
-            "max": float(d.max()), "mean": float(d.mean()), "agree": float(np.mean(p.argmax(1) == q.argmax(1)))}
+            "max": float(d.max()), "mean": float(d.mean()), "agree": agree}
         print(f"  {label} ({len(images)}): max |p_new - p_shipped| {d.max():.4f}, mean {d.mean():.5f}, "
-              f"top class agrees on {np.mean(p.argmax(1) == q.argmax(1)):.1%}")
-    return numbers
+              f"top class agrees on {agree:.1%}")
+    return render["env"], numbers
 
 
 # --- what a rebuild promises: builds.json --------------------------------------------------------
@@ -168,9 +169,9 @@ def record(name: str, path: str) -> None:
     builds = read_builds()
     builds.setdefault("models", {})[name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
                                              **this_build()}
-    tmp = BUILDS.with_name(f".{BUILDS.name}.tmp")
-    tmp.write_text(json.dumps(builds, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, BUILDS)
+    from flatplay import atomic
+
+    atomic.write_text(BUILDS, json.dumps(builds, indent=2, sort_keys=True) + "\n")
     print(f"builtin:{name}: recorded in {BUILDS.relative_to(ROOT)} (built on {build_label(builds['models'][name])})")
 
 
@@ -225,12 +226,7 @@ def check(name: str, new_path: str, shipped_path: str) -> bool:
         # an unrecorded build (cpu null: made before builds.json) is never "the same build"
         same_build = shipped.get("cpu") == here["cpu"] and shipped.get("versions") == here["versions"]
         print(f"builtin:{name}: shipped file built on {build_label(shipped)}; this machine {build_label(here)}")
-    numbers = diff(new_path, shipped_path)
-    render_env = None
-    if numbers is not None:
-        from flatplay.scorers import load_scorer
-
-        render_env = (load_scorer(shipped_path).meta.get("render") or {}).get("env")
+    render_env, numbers = diff(new_path, shipped_path)
     ok, why = verdict(False, same_build, numbers, (builds.get("cross_cpu_bounds") or {}).get(render_env))
     print(f"builtin:{name}: {why}")
     return ok

@@ -581,10 +581,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                                  self._heap_states(rng, n - n_fig - n_rand, (0.15, 0.35), (2, 7), legal_only=True)])
         return states, self.likeness_targets(states)
 
-    def _likeness(self, n: int, seed: int, width: int, states: np.ndarray | None = None) -> list[torch.Tensor]:
-        """``[x, soft target [n, width], labelled False]``: the likeness data (or ``states`` labelled
-        by their likeness)."""
-        states, targets = self.likeness_states(n, seed) if states is None else (states, self.likeness_targets(states))
+    def _likeness(self, states: np.ndarray, targets: np.ndarray, width: int) -> list[torch.Tensor]:
+        """``[x, soft target [n, width], labelled False]``: ``states`` rendered, with their likeness
+        ``targets`` ``[n, C]`` (zero for a background class)."""
         n = len(states)
         soft = np.zeros((n, width), np.float32)
         soft[:, :targets.shape[1]] = targets
@@ -678,9 +677,10 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             if h.nudge_size:
                 parts_train.append(self._nudged(states[tr], labels[tr], zoom[tr], h.nudge_size, h.seed + 6, width))
             if h.likeness_size:
-                parts_train.append(self._likeness(h.likeness_size, h.seed + 7, width))
+                parts_train.append(self._likeness(*self.likeness_states(h.likeness_size, h.seed + 7), width))
             if self._negative_states and h.negatives_target == "likeness":
-                parts_train.append(self._likeness(0, 0, width, np.concatenate(self._negative_states)))
+                mined = np.concatenate(self._negative_states)
+                parts_train.append(self._likeness(mined, self.likeness_targets(mined), width))
         self._tensors = {"train": _cat(parts_train), "val_fp": self._random(h.val_random, h.seed + 2)}
         if val_tp is not None:
             self._tensors["val_tp"] = val_tp
