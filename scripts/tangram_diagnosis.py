@@ -14,12 +14,12 @@ when the landscape is perfect.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
 
 from flatplay import runs
+from flatplay.errors import FlatplayError, OneLineArgumentParser, check
 from flatplay.figures import figure_likeness, figure_names
 from flatplay.judges import judge_for
 from flatplay.rewards.semantics import SemanticsReward
@@ -28,9 +28,11 @@ from flatplay.scorers import load_scorer
 
 def closeness(run: str, models: list[str], every: int = 3) -> None:
     core = runs.run_core(run)
+    check(core.name == "tangram", f"--closeness {run}: a {core.name} run, not a Tangram one")
     states = np.asarray(runs.read_trajectory(run, core)["states"])
-    target = runs.read_config_data(run)["reward"]["closeness"]["target"]
+    target = ((runs.read_config_data(run).get("reward") or {}).get("closeness") or {}).get("target")
     names = figure_names()
+    check(target in names, f"--closeness {run}: not a closeness run to a library figure (target {target!r})")
     picked = sorted(set(range(0, len(states), every)) | {len(states) - 1})
     verdicts = judge_for(core).judge(states[picked])
     like = figure_likeness(states[picked], 0.08)[:, names.index(target)]
@@ -46,20 +48,30 @@ def closeness(run: str, models: list[str], every: int = 3) -> None:
 
 
 def oracle(run_dirs: list[str]) -> None:
-    print("judge-as-reward runs (the planner's ceiling):")
-    recognized = []
-    for run in run_dirs:
+    lines, recognized = [], []
+    for run in run_dirs:  # every run read before anything is printed
         core = runs.run_core(run)
+        check(core.name == "tangram", f"--oracle {run}: a {core.name} run, not a Tangram one")
         states = np.asarray(runs.read_trajectory(run, core)["states"])
         v = judge_for(core).judge(states[-1:])
         recognized.append(bool(v.recognized[0]))
-        print(f"  {run}: {v.category[0]} {v.score[0]:.3f}{' (recognized)' if v.recognized[0] else ''}, "
-              f"compactness {core.compactness(states[-1:])[0]:.2f}")
-    print(f"  recognized in {sum(recognized)} of {len(recognized)}")
+        lines.append(f"  {run}: {v.category[0]} {v.score[0]:.3f}{' (recognized)' if v.recognized[0] else ''}, "
+                     f"compactness {core.compactness(states[-1:])[0]:.2f}")
+    print("judge-as-reward runs (the planner's ceiling):", *lines, f"  recognized in {sum(recognized)} of "
+          f"{len(recognized)}", sep="\n")
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """Bad input (a missing or damaged run directory, an unknown scorer) is one line and exit 2."""
+    try:
+        return _main(argv)
+    except FlatplayError as e:
+        print(f"tangram_diagnosis.py: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str]) -> int:
+    parser = OneLineArgumentParser(prog="tangram_diagnosis.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--closeness", help="a finished closeness run directory")
     parser.add_argument("--models", nargs="*", default=["builtin:tangram"], help="scorer specs to re-score it with")
     parser.add_argument("--oracle", nargs="*", default=[], help="judge-as-reward run directories")

@@ -185,3 +185,18 @@ def test_mined_states_can_be_labelled_by_their_likeness(tmp_path):
     assert (uniform._tensors["train"][1][-2:] == -1).all()
     with pytest.raises(ConfigError, match="negatives_target"):
         ClipRendersDataModule(**kw, negatives_target="judge")
+
+
+def test_the_tangram_diagnosis_script_refuses_bad_input_in_one_line(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "tangram_diagnosis.py"
+    spec = importlib.util.spec_from_file_location("tangram_diagnosis", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    (tmp_path / "empty").mkdir()
+    for argv in (["--closeness", str(tmp_path / "missing")], ["--oracle", str(tmp_path / "empty")], ["--bogus"]):
+        assert module.main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("tangram_diagnosis.py: error: "), (argv, err)
