@@ -250,4 +250,10 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    from flatplay.errors import FlatplayError
+
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except (FlatplayError, OSError, json.JSONDecodeError) as e:  # a missing or damaged model or builds.json
+        print(f"builtin_compare.py: error: {e}", file=sys.stderr)
+        sys.exit(2)
