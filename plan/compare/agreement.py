@@ -47,9 +47,10 @@ MEASURES: dict[str, tuple[str, str, int]] = {
     "fooled": ("fooled", "fooled rate (top prob >= {p:g}, not recognized)", 2),
     "rair": ("rair", "final RaIR", 3),
     "compactness": ("compactness", "compactness (hull / piece area)", 2),
+    "stray": ("stray", "stray cells (none within 3)", 1),
 }
 # measures a row has only for some envs: a table shows them when every run of it has them
-OPTIONAL = ("rair", "compactness")
+OPTIONAL = ("rair", "compactness", "stray")
 
 
 def is_fooled(top_prob: float | None, agreed: bool, fooled_prob: float = FOOLED_PROB) -> bool:
@@ -61,10 +62,11 @@ def is_fooled(top_prob: float | None, agreed: bool, fooled_prob: float = FOOLED_
 def run_row(run_dir: str | Path, fooled_prob: float = FOOLED_PROB) -> dict[str, Any]:
     """One finished free-play run as a table row: ``{"run", "seed", "steps", "top_class",
     "top_prob", "judge_category", "judge_score", "recognized", "agreed", "fooled", "rair"[,
-    "compactness"]}`` (see the module docstring). ``rair`` is the normalised RaIR of the final state
+    "compactness"][, "stray"]}`` (see the module docstring). ``rair`` is the normalised RaIR of the final state
     with the env's own settings (``core.rair_defaults()``, the same for every run whatever its reward),
     ``compactness`` the env's ``core.compactness`` of it where the env has one (Tangram: convex hull
-    area over piece area). A run without a reward-model top class (no semantics term) is refused."""
+    area over piece area), ``stray`` its ``core.stray_cells`` where the env has them (ShapeGridWorld:
+    lit cells with no other lit cell within 3 cells). A run without a reward-model top class (no semantics term) is refused."""
     path = Path(run_dir)
     verdict = judge_run(path)
     check(verdict["top_class"] is not None and verdict["top_prob"] is not None,
@@ -82,6 +84,8 @@ def run_row(run_dir: str | Path, fooled_prob: float = FOOLED_PROB) -> dict[str, 
            "rair": float(Regularity(core, **core.rair_defaults())(last)[0])}
     if hasattr(core, "compactness"):
         row["compactness"] = float(core.compactness(last)[0])
+    if hasattr(core, "stray_cells"):
+        row["stray"] = int(core.stray_cells(last)[0])
     return row
 
 
