@@ -2,8 +2,8 @@
 # Regenerate docs/section35.md: the thesis's reward studies (Sections 3.4.2, 3.4.3, 3.5.1, 3.5.2) as
 # judged sweeps of free play (issue 22), with flatplay sweep and flatplay compare.
 #   1. configs/sweep/section35_regularization.yaml: alpha_l x beta_i in {0, 0.3, 0.5}^2 on Tangram (90 runs);
-#   2. configs/sweep/section35_temperature.yaml: tau in 0.002 ... 0.1 on Tangram (60 runs);
-#   3. configs/sweep/section35_categories.yaml: 3, 6, 11 categories, 11 + 11/33 nonsense labels (50 runs);
+#   2. configs/sweep/section35_temperature.yaml: tau in 0.003 ... 0.1 on Tangram (40 runs);
+#   3. configs/sweep/section35_categories.yaml: 3, 6, 11 categories, 11 + 11 nonsense labels (40 runs);
 #   4. configs/sweep/section35_rair_tangram.yaml, section35_rair_shapegrid.yaml: RaIR weight lambda in
 #      {0, 0.5, 1, 2} on both envs (40 runs each);
 #   5. configs/compare/section35_noise.yaml: reward noise along random rollouts at the settings of 2 and 3;

@@ -77,7 +77,7 @@ def test_section35_configs_parse_and_every_setting_resolves(name):
     assert cfg.seed_list() == list(range(10))
     settings = expand(cfg)
     resolved = resolve_settings(cfg, settings, name)
-    assert len(resolved) == {"section35_regularization": 9, "section35_temperature": 6, "section35_categories": 5,
+    assert len(resolved) == {"section35_regularization": 9, "section35_temperature": 4, "section35_categories": 4,
                              "section35_rair_tangram": 4, "section35_rair_shapegrid": 4}[name]
     for s in settings:  # what each setting changes reaches the run's plan config
         plan = resolved[s.id]

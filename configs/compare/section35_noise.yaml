@@ -7,11 +7,11 @@
 # (scripts/section35_study.sh runs it and puts the numbers into docs/section35.md)
 env: {name: tangram, params: {}}
 models:
-  - {spec: builtin:tangram, label: "tau 0.002", reward: {tau: 0.002}}
+  - {spec: builtin:tangram, label: "tau 0.003", reward: {tau: 0.003}}
   - {spec: builtin:tangram, label: "tau 0.005", reward: {tau: 0.005}}
   - {spec: builtin:tangram, label: "tau 0.01", reward: {tau: 0.01}}       # the demo: 11 categories, tau 0.01
   - {spec: builtin:tangram, label: "tau 0.02", reward: {tau: 0.02}}
-  - {spec: builtin:tangram, label: "tau 0.05", reward: {tau: 0.05}}
+  - {spec: builtin:tangram, label: "tau 0.03", reward: {tau: 0.03}}
   - {spec: builtin:tangram, label: "tau 0.1", reward: {tau: 0.1}}
   - {spec: builtin:tangram, label: "3 categories", categories: [house, bird, boat], reward: {tau: 0.01}}
   - {spec: builtin:tangram, label: "6 categories", categories: [house, bird, boat, tree, fish, cat], reward: {tau: 0.01}}

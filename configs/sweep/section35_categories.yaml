@@ -1,7 +1,7 @@
 # Section 3.4.2 "Effect of the Number of Creative Possibilities" (Fig. 3.7) in free play, and the
 # redundant (nonsense) labels of Chapter 4: Tangram with builtin:tangram and the semantics reward
 # alone over nested subsets of the model's 11 categories (3 and 6 of them, and all 11) and all 11 plus
-# 11 or 33 nonsense labels (the entropy is taken over the 11; the mass of the nonsense labels counts as
+# 11 nonsense labels (the entropy is taken over the 11; the mass of the nonsense labels counts as
 # "no information", flatplay.rewards.semantics), 10 seeds each. The judge always judges against the
 # whole figure library, so a creation agrees when the judge recognizes the model's top class.
 # Everything else is the shipped Tangram demo (configs/plan/demo_tangram.yaml); "11" is exactly
@@ -19,7 +19,6 @@ axes:
       - {label: "3", reward.semantics.categories: [house, bird, boat]}
       - {label: "6", reward.semantics.categories: [house, bird, boat, tree, fish, cat]}
       - {label: "11+11 nonsense", reward.semantics.categories: null, reward.semantics.params.redundant_labels: 11}
-      - {label: "11+33 nonsense", reward.semantics.categories: null, reward.semantics.params.redundant_labels: 33}
 seeds: 0-9
 metrics: [reward, top_prob, judge.agreed, judge.score, entropy]
 best: [{metric: judge.agreed}, {metric: judge.score}]

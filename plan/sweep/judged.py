@@ -146,10 +146,10 @@ def heatmap(entries: Sequence[dict[str, Any]], rows: str, cols: str, panels: Seq
         for e in entries:
             grid[r_levels.index(e["labels"][rows]), c_levels.index(e["labels"][cols])] = value(e, key)
         im = ax.imshow(grid, cmap="viridis", aspect="auto")
+        lo, hi = (np.nanmin(grid), np.nanmax(grid)) if np.isfinite(grid).any() else (0.0, 0.0)
         for (i, j), v in np.ndenumerate(grid):
             if not math.isnan(v):
-                lo, hi = np.nanmin(grid), np.nanmax(grid)
-                light = hi > lo and (v - lo) / (hi - lo) < 0.5
+                light = hi > lo and (v - lo) / (hi - lo) < 0.5  # white text on the dark half of viridis
                 ax.text(j, i, f"{v:.2f}" if abs(v) < 10 else f"{v:.1f}", ha="center", va="center",
                         fontsize=8, color="white" if light else "black")
         ax.set_xticks(range(len(c_levels)), c_levels)
