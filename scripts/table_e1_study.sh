@@ -1,21 +1,30 @@
 #!/usr/bin/env bash
-# Regenerate the Table E.1 study end to end (Appendix E, Section 3.4.7):
-#   1. train flatnet classifiers (compact arch, bundled digits registered to the default ShapeGridWorld)
-#      for lambda (the entropy-regularization strength kappa of (3.2)) in 0, 0.2, ..., 1.0, each with
-#      0 and 10000 uniform-labelled random arrangements (configs/train/flatnet_15.yaml + overrides);
-#   2. compare them: flatplay compare --config configs/compare/table_e1.yaml;
-#   3. write the results table to docs/table_e1.md.
-# Trained checkpoints are kept (runs/table_e1/...); a rerun trains only what is missing (FORCE=1 retrains).
+# Regenerate the Table E.1 study end to end (Appendix E, Section 3.4.7), on two data sets side by side:
+#   A. scikit-learn's digits (bundled): 12 compact flatnets, lambda (the entropy-regularization strength
+#      kappa of (3.2)) in 0, 0.2, ..., 1.0, each with 0 and 10000 uniform-labelled random arrangements
+#      (configs/train/flatnet_15.yaml + overrides), EPOCHS (default 6) epochs each -> runs/table_e1/;
+#   B. real MNIST (issue 21; ../shared/data/mnist, all 22,699 training images we have): the 14
+#      distinct rows of Table E.1 with the thesis's own arch per row (flatnetlite for Flatnet 0 and 1,
+#      flatnet for the rest; Flatnet 12 has the settings of Flatnet 6 and is not trained twice), one
+#      config each (configs/train/flatnet_mnist_*.yaml, 2 epochs) -> runs/table_e1_mnist/;
+#   then compare each half (configs/compare/table_e1.yaml, configs/compare/table_e1_mnist.yaml) and
+#   write docs/table_e1.md with the two side by side.
+# Trained checkpoints are kept; a rerun trains only what is missing (FORCE=1 retrains).
 # The hand-written section '## What it shows' of docs/table_e1.md is kept across reruns.
-# Sized for 2 CPU cores: EPOCHS (default 6) epochs each; THREADS (default 1) torch threads.
+# Sized for 2 CPU cores: THREADS (default 1) torch threads per run; JOBS (default 1) MNIST runs at once
+# (each logs to runs/table_e1_mnist/NAME.log). Only one half: PART=digits or PART=mnist (then the
+# page is written only when both halves' comparisons exist).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
 EPOCHS=${EPOCHS:-6}
+JOBS=${JOBS:-1}
+PART=${PART:-all}
 export OMP_NUM_THREADS=${THREADS:-1} MKL_NUM_THREADS=${THREADS:-1}
 LAMBDAS="0.0 0.2 0.4 0.6 0.8 1.0"
 RANDOM_SIZES="0 10000"
 
+if [[ $PART == all || $PART == digits ]]; then
 for r in $RANDOM_SIZES; do
   for l in $LAMBDAS; do
     name="flatnet_l${l}_r${r}"
@@ -30,63 +39,268 @@ for r in $RANDOM_SIZES; do
       --trainer.logger.init_args.version study
   done
 done
-
 $PY -m flatplay.cli compare --config configs/compare/table_e1.yaml --out runs/compare/table_e1
+fi
+
+# one MNIST run: its config writes runs/table_e1_mnist/NAME/study/ (the logger section); wall and CPU
+# seconds go to runs/table_e1_mnist/NAME/study/time.txt
+train_mnist() {
+  local name; name=$(basename "$1" .yaml)
+  local dir="runs/table_e1_mnist/${name}/study" log="runs/table_e1_mnist/${name}.log"
+  rm -rf "$dir"; mkdir -p runs/table_e1_mnist
+  echo "train $name ($1)"
+  if ! /usr/bin/time -f "%e s wall, %U s user + %S s system" -o "runs/table_e1_mnist/${name}.time" \
+       "$PY" -m train.cli fit --config "$1" --trainer.enable_progress_bar false >"$log" 2>&1; then
+    echo "FAILED $name; the end of $log:"; tail -20 "$log"; return 1
+  fi
+  mv "runs/table_e1_mnist/${name}.time" "$dir/time.txt"
+  echo "trained $name: $(cat "$dir/time.txt")"
+}
+export -f train_mnist
+export PY
+
+if [[ $PART == all || $PART == mnist ]]; then
+# in this order, so that a study cut short has the thesis's figure models (Fig. E.1: Flatnet 15, Fig. E.2:
+# Flatnet 3), the flatnetlite rows and both random-data sizes first
+ORDER="15 03 00 01 07 13 11 06 02 04 05 08 09 10"
+for cfg in configs/train/flatnet_mnist_*.yaml; do  # every config of the study is in ORDER
+  [[ " $ORDER " == *" $(basename "$cfg" .yaml | sed 's/flatnet_mnist_//') "* ]] || { echo "$cfg is not in ORDER"; exit 1; }
+done
+pending=()
+for n in $ORDER; do
+  cfg="configs/train/flatnet_mnist_${n}.yaml"
+  name=$(basename "$cfg" .yaml)
+  ckpt="runs/table_e1_mnist/${name}/study/checkpoints/last.ckpt"
+  if [[ -f "$ckpt" && -z "${FORCE:-}" ]]; then echo "have $ckpt"; continue; fi
+  pending+=("$cfg")
+done
+if (( ${#pending[@]} )); then
+  printf '%s\n' "${pending[@]}" | xargs -P "$JOBS" -I{} bash -c 'train_mnist "$1"' _ {}
+fi
+$PY -m flatplay.cli compare --config configs/compare/table_e1_mnist.yaml --out runs/compare/table_e1_mnist
+fi
+
+if [[ ! -f runs/compare/table_e1/metrics.json || ! -f runs/compare/table_e1_mnist/metrics.json ]]; then
+  echo "docs/table_e1.md not written: it needs both comparisons (run with PART=all)"; exit 0
+fi
 $PY - <<'PY'
-"""docs/table_e1.md: the results table and the effect of each factor, from runs/compare/table_e1."""
-import json, re, shutil
+"""docs/table_e1.md: both halves side by side, then each half's results table, resolution table and the
+effect of each factor, from runs/compare/table_e1 (scikit-learn's digits) and runs/compare/table_e1_mnist."""
+import csv, json, re, shutil
 from pathlib import Path
 import numpy as np
+import yaml
 from flatplay import atomic
 from plan.compare import report
 
-doc = json.load(open("runs/compare/table_e1/metrics.json"))
-rows = []
-for m in doc["models"]:
-    lam, r = map(float, re.match(r"lambda ([\d.]+), R (\d+)", m["label"]).groups())
-    rows.append((lam, int(r), m))
-keys = {"FP entropy": lambda m: m["false_positive"]["entropy"]["mean"],
+DIGITS, MNIST = Path("runs/compare/table_e1"), Path("runs/compare/table_e1_mnist")
+docs = {k: json.load(open(d / "metrics.json")) for k, d in (("digits", DIGITS), ("mnist", MNIST))}
+KEYS = {"FP entropy": lambda m: m["false_positive"]["entropy"]["mean"],
         "TP entropy": lambda m: m["true_positive"]["entropy"]["mean"],
         "TP accuracy": lambda m: m["true_positive"]["accuracy"]["mean"],
         "gap FP-TP": lambda m: m["gap"]["mean"],
         "roughness": lambda m: m["noise"]["roughness"]["mean"],
         "flip rate": lambda m: m["noise"]["flip_rate"]["mean"],
         "pref. entropy": lambda m: m["class_preference"]["entropy"]}
-effects = ["| metric | corr. with lambda (R 0) | corr. with lambda (R 10000) | mean R 10000 - R 0 |", "|---|---|---|---|"]
-for k, f in keys.items():
-    cells = []
-    for r in (0, 10000):
-        sel = [(lam, f(m)) for lam, rr, m in rows if rr == r]
-        x, y = np.array(sel).T
-        cells.append(f"{np.corrcoef(x, y)[0, 1]:+.2f}" if np.std(y) > 0 else "-")
-    pairs = {(lam, rr): f(m) for lam, rr, m in rows}
-    diff = np.mean([pairs[(lam, 10000)] - pairs[(lam, 0)] for lam, rr, _ in rows if rr == 0 and (lam, 10000) in pairs])
-    effects.append(f"| {k} | {cells[0]} | {cells[1]} | {diff:+.3f} |")
-smp = doc["samples"]
-text = f"""# Table E.1 study: entropy regularization and random data
 
-Regenerate with `bash scripts/table_e1_study.sh` (trains 12 compact flatnets on the bundled digits,
-then `flatplay compare --config configs/compare/table_e1.yaml --out runs/compare/table_e1`).
-Samples: {smp['n_random_drawn']} random arrangements (false positives), {smp['n_true_drawn']} held-out
-registered digits (true positives), {len(smp['rollout_starts'])} random rollouts of {smp['rollout_steps']} steps
-(one pixel, one cell per step). Entropies are normalised (1 = uniform); brackets are 95% bootstrap intervals.
-Full report with plots: `runs/compare/table_e1/report.md`.
 
-![FP vs TP entropy (Fig. 3.15)](table_e1_fp_tp.png)
-![Entropy along random rollouts (Fig. E.1/E.2)](table_e1_trajectories.png)
+def lam_r(m):
+    lam, r = re.search(r"lambda ([\d.]+), R (\d+)", m["label"]).groups()
+    return float(lam), int(r)
 
-## Results
 
-{report.results_table(doc)}
-## Resolution (Fig. 3.1): accuracy / mean top probability per grid size
+SPECS = {e["label"]: e["spec"] for e in yaml.safe_load(open("configs/compare/table_e1_mnist.yaml"))["models"]}
 
-{report.resolution_table(doc)}
-## Effect of each factor
 
-{chr(10).join(effects)}
-"""
-for src, dst in (("fp_vs_tp.png", "table_e1_fp_tp.png"), ("entropy_trajectories.png", "table_e1_trajectories.png")):
-    shutil.copyfile(Path("runs/compare/table_e1") / src, Path("docs") / dst)
+def mnist_run(m):
+    """The train config and run folder of an MNIST model (its spec in the compare config names them)."""
+    name = Path(SPECS[m["label"]]).parts[-4]
+    cfg = yaml.safe_load(open(f"configs/train/{name}.yaml"))
+    return name, cfg, Path("runs/table_e1_mnist") / name / "study"
+
+
+def corr(pairs):
+    x, y = np.array(pairs, dtype=float).T
+    return f"{np.corrcoef(x, y)[0, 1]:+.2f}" if len(x) > 2 and np.std(y) > 0 and np.std(x) > 0 else "-"
+
+
+def effects(rows, extra=()):
+    """rows: (lambda, R, model doc); corr. with lambda at R 0 and R 10000, mean R 10000 - R 0 over the
+    lambdas both have, and ``extra`` columns (title, function of (key function) -> text)."""
+    head = "| metric | corr. with lambda (R 0) | corr. with lambda (R 10000) | mean R 10000 - R 0 |" \
+        + "".join(f" {t} |" for t, _ in extra)
+    lines = [head, "|---|---|---|---|" + "---|" * len(extra)]
+    for k, f in KEYS.items():
+        cells = [corr([(lam, f(m)) for lam, rr, m in rows if rr == r]) for r in (0, 10000)]
+        pairs = {(lam, rr): f(m) for lam, rr, m in rows}
+        both = [lam for lam, rr, _ in rows if rr == 0 and (lam, 10000) in pairs]
+        diff = f"{np.mean([pairs[(lam, 10000)] - pairs[(lam, 0)] for lam in both]):+.3f}" if both else "-"
+        lines.append(f"| {k} | {cells[0]} | {cells[1]} | {diff} |" + "".join(f" {g(f)} |" for _, g in extra))
+    return "\n".join(lines) + "\n"
+
+
+def cell(m, k, digits=3):
+    return "-" if m is None else f"{KEYS[k](m):.{digits}f}"
+
+
+# --- the scikit-learn digits half ----------------------------------------------------------------
+d_rows = [(*lam_r(m), m) for m in docs["digits"]["models"]]
+d_by = {(lam, r): m for lam, r, m in d_rows}
+
+# --- the MNIST half: arch, epochs, times and the validation metrics of every run -------------------
+m_rows, train_lines = [], ["| model | arch | lambda | R | epochs | train wall / CPU s | t10k accuracy | t10k TP entropy | FP entropy (1000 random) |",
+                           "|---|---|---|---|---|---|---|---|---|"]
+for m in docs["mnist"]["models"]:
+    lam, r = lam_r(m)
+    name, cfg, run = mnist_run(m)
+    arch = cfg["model"]["init_args"]["arch"]
+    m_rows.append((lam, r, arch, m))
+    t = (run / "time.txt").read_text().split() if (run / "time.txt").exists() else []
+    times = f"{float(t[0]):.0f} / {float(t[3]) + float(t[7]):.0f}" if len(t) >= 8 else "-"
+    val = {}
+    if (run / "metrics.csv").exists():
+        for row in csv.DictReader(open(run / "metrics.csv")):
+            val.update({k: v for k, v in row.items() if k.startswith("val/") and v})
+    fmt = lambda k: f"{float(val[k]):.3f}" if k in val else "-"
+    epochs = cfg["trainer"]["max_epochs"]
+    train_lines.append(f"| {m['label']} | {arch} | {lam} | {r} | {epochs} | {times} | {fmt('val/tp_acc')} | "
+                       f"{fmt('val/tp_entropy')} | {fmt('val/fp_entropy')} |")
+
+# --- side by side: one line per (lambda, R) of either half ------------------------------------------
+cols = ["FP entropy", "TP entropy", "TP accuracy", "roughness", "flip rate"]
+side = ["| lambda | R | digits: " + " | digits: ".join(cols) + " | MNIST model | MNIST: " + " | MNIST: ".join(cols) + " |",
+        "|---|---|" + "---|" * (2 * len(cols) + 1)]
+keys = sorted({(lam, r) for lam, r, _ in d_rows} | {(lam, r) for lam, r, _, _ in m_rows}, key=lambda x: (x[1], x[0]))
+for lam, r in keys:
+    dm = d_by.get((lam, r))
+    here = [(a, m) for l2, r2, a, m in m_rows if (l2, r2) == (lam, r)] or [(None, None)]
+    for arch, mm in here:
+        name = "-" if mm is None else f"{mm['label'].split(':')[0]} ({arch})"
+        side.append(f"| {lam} | {r} | " + " | ".join(cell(dm, k, 4 if k == "roughness" else 3) for k in cols)
+                    + f" | {name} | " + " | ".join(cell(mm, k, 4 if k == "roughness" else 3) for k in cols) + " |")
+
+flat = [(lam, r, m) for lam, r, a, m in m_rows if a == "flatnet"]
+lite = {lam: m for lam, r, a, m in m_rows if a == "flatnetlite" and r == 0}
+flat0 = {lam: m for lam, r, m in flat if r == 0}
+big = {lam: m for lam, r, m in flat if r > 10000}
+
+
+def lite_minus_flat(f):
+    both = [lam for lam in lite if lam in flat0]
+    return f"{np.mean([f(lite[lam]) - f(flat0[lam]) for lam in both]):+.3f}" if both else "-"
+
+
+def big_minus_zero(f):
+    both = [lam for lam in big if lam in flat0]
+    return f"{np.mean([f(big[lam]) - f(flat0[lam]) for lam in both]):+.3f}" if both else "-"
+
+
+r_big = max([r for _, r, _ in flat] or [0])
+m_extra = [(f"R {r_big} - R 0 (lambda 0)", big_minus_zero), ("flatnetlite - flatnet (lambda 0, 0.2; R 0)", lite_minus_flat)]
+
+
+# --- figures: the two halves in one picture (Fig. 3.15; Fig. E.1 / E.2 models) ---------------------
+def side_figure(path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 3, figsize=(13.5, 8.2), layout="constrained")
+    for row, (title, rows) in enumerate((("scikit-learn digits, compact", [(l, r, "compact", m) for l, r, m in d_rows]),
+                                         ("MNIST, flatnet / flatnetlite", m_rows))):
+        ax = axes[row, 0]
+        ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls="--")
+        for lam, r, arch, m in rows:
+            tp, fp = KEYS["TP entropy"](m), KEYS["FP entropy"](m)
+            marker = {0: "o", 10000: "s"}.get(r, "D")
+            ax.scatter(tp, fp, marker=marker, c=[plt.get_cmap("viridis")(lam)], s=36,
+                       edgecolors="red" if arch == "flatnetlite" else "black", linewidths=0.8)
+        ax.set_xlim(0, 1.02); ax.set_ylim(0, 1.02)
+        ax.set_xlabel("TP entropy (held-out digits)"); ax.set_ylabel("FP entropy (random arrangements)")
+        ax.set_title(f"{title}: o R 0, s R 10000, D R {r_big}\ncolour lambda 0 (purple) - 1 (yellow); red edge: lite", fontsize=8)
+        for col, (lam0, what) in enumerate(((0.0, "Fig. E.1: lambda 0, R 0"), (0.4, "Fig. E.2: lambda 0.4, R 0")), 1):
+            pick = [m for l, r, a, m in rows if (l, r) == (lam0, 0) and a != "flatnetlite"]
+            ax = axes[row, col]
+            if not pick:
+                ax.axis("off"); continue
+            m = pick[0]
+            h = np.asarray(m["noise"]["entropy"])
+            for line in h:
+                ax.plot(line, lw=0.7, alpha=0.35)
+            ax.plot(h.mean(0), color="black", lw=1.6)
+            ax.set_ylim(0, 1.02)
+            ax.set_title(f"{title}: {m['label']}\n{what} (roughness {m['noise']['roughness']['mean']:.4f})", fontsize=8)
+            ax.set_xlabel("random rollout step"); ax.set_ylabel("entropy H / log 10")
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+
+
+side_figure(Path("docs/table_e1_side_by_side.png"))
+for src_dir, prefix in ((DIGITS, "table_e1"), (MNIST, "table_e1_mnist")):
+    for src, dst in (("fp_vs_tp.png", "fp_tp.png"), ("entropy_trajectories.png", "trajectories.png")):
+        shutil.copyfile(src_dir / src, Path("docs") / f"{prefix}_{dst}")
+
+ds, ms = docs["digits"]["samples"], docs["mnist"]["samples"]
+samples = lambda s: (f"{s['n_random_drawn']} random arrangements (false positives), {s['n_true_drawn']} held-out registered "
+                     f"digits (true positives), {len(s['rollout_starts'])} random rollouts of {s['rollout_steps']} steps")
+text = f"""# Table E.1 study: entropy regularization and random data, on scikit-learn's digits and on MNIST
+
+Regenerate everything on this page with `bash scripts/table_e1_study.sh` (it trains what is missing,
+then runs `flatplay compare --config configs/compare/table_e1.yaml --out runs/compare/table_e1` and
+`flatplay compare --config configs/compare/table_e1_mnist.yaml --out runs/compare/table_e1_mnist`).
+
+- **scikit-learn's digits** (bundled, 1,797 images): 12 compact flatnets, lambda 0 ... 1.0 by 0.2, each
+  with R 0 and 10000 uniform-labelled random arrangements, 6 epochs (`configs/train/flatnet_15.yaml`
+  with overrides). Held out: the 20 % validation split (`split_indices`, seed 0) that training
+  leaves out. Samples: {samples(ds)}.
+- **MNIST** (issue 21; `mnist:../shared/data/mnist`, all 22,699 training images we have): the 14
+  distinct rows of Table E.1 with the thesis's own arch per row, flatnetlite for Flatnet 0 and 1,
+  flatnet for the rest (Flatnet 12 has the settings of Flatnet 6 and is that run), Adam lr 0.001,
+  batch 128, 2 epochs each, one config per row (`configs/train/flatnet_mnist_*.yaml`); R 22699 stands
+  for the table's 60000 ("all training images"). Held out: the MNIST test set (t10k), never trained
+  on; compare draws its true positives from the 2,000 t10k images `split_indices(10000, 0.2, seed 0)`
+  holds out, the validation column below uses all 10,000. Samples: {samples(ms)}.
+
+Both on the default ShapeGridWorld (28 x 28 grid, 8 px circles, inverted, 20 pixels); rollouts move one
+pixel one cell per step. Entropies are normalised (1 = uniform over the 10 digits); brackets are 95 %
+bootstrap intervals. Full reports with all plots: `runs/compare/table_e1/report.md`,
+`runs/compare/table_e1_mnist/report.md`.
+
+## Side by side
+
+![FP vs TP entropy (Fig. 3.15) and entropy along random rollouts (Fig. E.1 / E.2) on both data sets](table_e1_side_by_side.png)
+
+{chr(10).join(side)}
+
+## scikit-learn's digits (compact flatnet, 6 epochs)
+
+![FP vs TP entropy, digits (Fig. 3.15)](table_e1_fp_tp.png)
+![Entropy along random rollouts, digits (Fig. E.1/E.2)](table_e1_trajectories.png)
+
+{report.results_table(docs["digits"])}
+Resolution (Fig. 3.1): accuracy / mean top probability per grid size
+
+{report.resolution_table(docs["digits"])}
+Effect of each factor
+
+{effects(d_rows)}
+## MNIST (Table E.1 rows: flatnet / flatnetlite, 2 epochs)
+
+![FP vs TP entropy, MNIST (Fig. 3.15)](table_e1_mnist_fp_tp.png)
+![Entropy along random rollouts, MNIST (Fig. E.1/E.2)](table_e1_mnist_trajectories.png)
+
+Training (wall and CPU seconds of `flatplay train`, one torch thread; validation after the last epoch
+on all 10,000 t10k images and on 1,000 random arrangements):
+
+{chr(10).join(train_lines)}
+
+{report.results_table(docs["mnist"])}
+Resolution (Fig. 3.1): accuracy / mean top probability per grid size
+
+{report.resolution_table(docs["mnist"])}
+Effect of each factor (flatnet rows; the last two columns compare single rows)
+
+{effects(flat, m_extra)}"""
 old = Path("docs/table_e1.md").read_text() if Path("docs/table_e1.md").exists() else ""
 notes = old[old.find("## What it shows"):] if "## What it shows" in old else ""  # hand-written, kept
 atomic.write_text("docs/table_e1.md", text + ("\n" + notes if notes else ""))
