@@ -3,17 +3,19 @@
 #   A. scikit-learn's digits (bundled): 12 compact flatnets, lambda (the entropy-regularization strength
 #      kappa of (3.2)) in 0, 0.2, ..., 1.0, each with 0 and 10000 uniform-labelled random arrangements
 #      (configs/train/flatnet_15.yaml + overrides), EPOCHS (default 6) epochs each -> runs/table_e1/;
-#   B. real MNIST (issue 21; ../shared/data/mnist, all 22,699 training images we have): the 14
-#      distinct rows of Table E.1 with the thesis's own arch per row (flatnetlite for Flatnet 0 and 1,
-#      flatnet for the rest; Flatnet 12 has the settings of Flatnet 6 and is not trained twice), one
-#      config each (configs/train/flatnet_mnist_*.yaml, 2 epochs) -> runs/table_e1_mnist/;
+#   B. real MNIST (issue 21; ../shared/data/mnist, all 22,699 training images we have): one config per
+#      distinct row of Table E.1 with the thesis's own arch (flatnetlite for Flatnet 0 and 1, flatnet for
+#      the rest; Flatnet 12 has the settings of Flatnet 6), configs/train/flatnet_mnist_NN.yaml, 2 epochs
+#      -> runs/table_e1_mnist/flatnet_mnist_NN/study/; trained are the runs that
+#      configs/compare/table_e1_mnist.yaml lists (rows commented out there are not run);
 #   then compare each half (configs/compare/table_e1.yaml, configs/compare/table_e1_mnist.yaml) and
 #   write docs/table_e1.md with the two side by side.
 # Trained checkpoints are kept; a rerun trains only what is missing (FORCE=1 retrains).
 # The hand-written section '## What it shows' of docs/table_e1.md is kept across reruns.
 # Sized for 2 CPU cores: THREADS (default 1) torch threads per run; JOBS (default 1) MNIST runs at once
-# (each logs to runs/table_e1_mnist/NAME.log). Only one half: PART=digits or PART=mnist (then the
-# page is written only when both halves' comparisons exist).
+# (each logs to runs/table_e1_mnist/NAME.log). Only one half: PART=digits or PART=mnist; the page is
+# written whenever the MNIST comparison exists (without the digits comparison it keeps its digits
+# section from the run before and says so).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
@@ -60,16 +62,11 @@ export -f train_mnist
 export PY
 
 if [[ $PART == all || $PART == mnist ]]; then
-# in this order, so that a study cut short has the thesis's figure models (Fig. E.1: Flatnet 15, Fig. E.2:
-# Flatnet 3), the flatnetlite rows and both random-data sizes first
-ORDER="15 03 00 01 07 13 11 06 02 04 05 08 09 10"
-for cfg in configs/train/flatnet_mnist_*.yaml; do  # every config of the study is in ORDER
-  [[ " $ORDER " == *" $(basename "$cfg" .yaml | sed 's/flatnet_mnist_//') "* ]] || { echo "$cfg is not in ORDER"; exit 1; }
-done
+# the runs that configs/compare/table_e1_mnist.yaml compares, in its order (each spec
+# runs/table_e1_mnist/NAME/study/checkpoints/last.ckpt is trained by configs/train/NAME.yaml)
 pending=()
-for n in $ORDER; do
-  cfg="configs/train/flatnet_mnist_${n}.yaml"
-  name=$(basename "$cfg" .yaml)
+for name in $(grep -v '^ *#' configs/compare/table_e1_mnist.yaml | grep -o 'runs/table_e1_mnist/flatnet_mnist_[0-9]*/study' | cut -d/ -f3); do
+  cfg="configs/train/${name}.yaml"
   ckpt="runs/table_e1_mnist/${name}/study/checkpoints/last.ckpt"
   if [[ -f "$ckpt" && -z "${FORCE:-}" ]]; then echo "have $ckpt"; continue; fi
   pending+=("$cfg")
@@ -80,9 +77,12 @@ fi
 $PY -m flatplay.cli compare --config configs/compare/table_e1_mnist.yaml --out runs/compare/table_e1_mnist
 fi
 
-if [[ ! -f runs/compare/table_e1/metrics.json || ! -f runs/compare/table_e1_mnist/metrics.json ]]; then
-  echo "docs/table_e1.md not written: it needs both comparisons (run with PART=all)"; exit 0
+if [[ ! -f runs/compare/table_e1_mnist/metrics.json ]]; then
+  echo "docs/table_e1.md not written: it needs runs/compare/table_e1_mnist (run with PART=all or PART=mnist)"; exit 0
 fi
+# without runs/compare/table_e1 (PART=mnist before the digits half was ever run here) the page keeps its
+# scikit-learn digits section from the run before, says so, and reads that section's table for the
+# side-by-side view
 $PY - <<'PY'
 """docs/table_e1.md: both halves side by side, then each half's results table, resolution table and the
 effect of each factor, from runs/compare/table_e1 (scikit-learn's digits) and runs/compare/table_e1_mnist."""
@@ -94,7 +94,10 @@ from flatplay import atomic
 from plan.compare import report
 
 DIGITS, MNIST = Path("runs/compare/table_e1"), Path("runs/compare/table_e1_mnist")
-docs = {k: json.load(open(d / "metrics.json")) for k, d in (("digits", DIGITS), ("mnist", MNIST))}
+PAGE = Path("docs/table_e1.md")
+old = PAGE.read_text() if PAGE.exists() else ""
+mnist = json.load(open(MNIST / "metrics.json"))
+digits = json.load(open(DIGITS / "metrics.json")) if (DIGITS / "metrics.json").exists() else None
 KEYS = {"FP entropy": lambda m: m["false_positive"]["entropy"]["mean"],
         "TP entropy": lambda m: m["true_positive"]["entropy"]["mean"],
         "TP accuracy": lambda m: m["true_positive"]["accuracy"]["mean"],
@@ -102,11 +105,43 @@ KEYS = {"FP entropy": lambda m: m["false_positive"]["entropy"]["mean"],
         "roughness": lambda m: m["noise"]["roughness"]["mean"],
         "flip rate": lambda m: m["noise"]["flip_rate"]["mean"],
         "pref. entropy": lambda m: m["class_preference"]["entropy"]}
+D_HEAD = "## scikit-learn's digits (compact flatnet, 6 epochs)\n"
+M_HEAD = "## MNIST (Table E.1 rows: flatnet / flatnetlite, 2 epochs)\n"
+KEPT = ("(Not regenerated by the last run of scripts/table_e1_study.sh: runs/compare/table_e1 was missing "
+        "there, so this section, its pictures and the digits columns above are those of the run before.)\n\n")
 
 
-def lam_r(m):
-    lam, r = re.search(r"lambda ([\d.]+), R (\d+)", m["label"]).groups()
+def lam_r(label):
+    lam, r = re.search(r"lambda ([\d.]+), R (\d+)", label).groups()
     return float(lam), int(r)
+
+
+def kept_digits_section(text):
+    """The scikit-learn digits section of the page as it was (this layout or the one before issue 21)."""
+    if D_HEAD in text:
+        body = text[text.index(D_HEAD) + len(D_HEAD):text.index(M_HEAD) if M_HEAD in text else None]
+    elif "## Results" in text:
+        end = text.index("## What it shows") if "## What it shows" in text else None
+        body = "\n" + text[text.index("## Results"):end].replace("\n## ", "\n### ").replace("## Results", "### Results")
+    else:
+        return "\nNo results yet: run scripts/table_e1_study.sh with PART=all.\n\n"
+    return "\n" + KEPT + body.lstrip("\n").replace(KEPT, "")
+
+
+def models_from_table(section):
+    """Pseudo model docs (means only) from a results table in markdown (plan.compare.report.results_table)."""
+    out = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 7 or not re.match(r"lambda [\d.]+, R \d+", cells[0]):
+            continue
+        v = [float(c.split()[0]) for c in cells[1:7]]
+        pref = float(cells[9]) if len(cells) > 9 else float("nan")
+        out.append({"label": cells[0], "false_positive": {"entropy": {"mean": v[0]}},
+                    "true_positive": {"entropy": {"mean": v[1]}, "accuracy": {"mean": v[2]}}, "gap": {"mean": v[3]},
+                    "noise": {"roughness": {"mean": v[4]}, "flip_rate": {"mean": v[5]}},
+                    "class_preference": {"entropy": pref}})
+    return out
 
 
 SPECS = {e["label"]: e["spec"] for e in yaml.safe_load(open("configs/compare/table_e1_mnist.yaml"))["models"]}
@@ -115,18 +150,19 @@ SPECS = {e["label"]: e["spec"] for e in yaml.safe_load(open("configs/compare/tab
 def mnist_run(m):
     """The train config and run folder of an MNIST model (its spec in the compare config names them)."""
     name = Path(SPECS[m["label"]]).parts[-4]
-    cfg = yaml.safe_load(open(f"configs/train/{name}.yaml"))
-    return name, cfg, Path("runs/table_e1_mnist") / name / "study"
+    return name, yaml.safe_load(open(f"configs/train/{name}.yaml")), Path("runs/table_e1_mnist") / name / "study"
 
 
 def corr(pairs):
+    if len(pairs) < 3:
+        return "-"
     x, y = np.array(pairs, dtype=float).T
-    return f"{np.corrcoef(x, y)[0, 1]:+.2f}" if len(x) > 2 and np.std(y) > 0 and np.std(x) > 0 else "-"
+    return f"{np.corrcoef(x, y)[0, 1]:+.2f}" if np.std(y) > 0 and np.std(x) > 0 else "-"
 
 
 def effects(rows, extra=()):
-    """rows: (lambda, R, model doc); corr. with lambda at R 0 and R 10000, mean R 10000 - R 0 over the
-    lambdas both have, and ``extra`` columns (title, function of (key function) -> text)."""
+    """rows: (lambda, R, model doc); corr. with lambda at R 0 and R 10000 (3 or more lambdas), mean
+    R 10000 - R 0 over the lambdas both have, and ``extra`` columns (title, function of a key function)."""
     head = "| metric | corr. with lambda (R 0) | corr. with lambda (R 10000) | mean R 10000 - R 0 |" \
         + "".join(f" {t} |" for t, _ in extra)
     lines = [head, "|---|---|---|---|" + "---|" * len(extra)]
@@ -139,19 +175,37 @@ def effects(rows, extra=()):
     return "\n".join(lines) + "\n"
 
 
-def cell(m, k, digits=3):
-    return "-" if m is None else f"{KEYS[k](m):.{digits}f}"
+def cell(m, k):
+    return "-" if m is None else f"{KEYS[k](m):.{4 if k == 'roughness' else 3}f}"
 
 
-# --- the scikit-learn digits half ----------------------------------------------------------------
-d_rows = [(*lam_r(m), m) for m in docs["digits"]["models"]]
+# --- the scikit-learn digits half -------------------------------------------------------------------
+if digits is not None:
+    d_models = digits["models"]
+    d_section = f"""
+![FP vs TP entropy, digits (Fig. 3.15)](table_e1_fp_tp.png)
+![Entropy along random rollouts, digits (Fig. E.1/E.2)](table_e1_trajectories.png)
+
+{report.results_table(digits)}
+Resolution (Fig. 3.1): accuracy / mean top probability per grid size
+
+{report.resolution_table(digits)}
+Effect of each factor
+
+{effects([(*lam_r(m["label"]), m) for m in digits["models"]])}
+"""
+else:
+    d_section = kept_digits_section(old)
+    d_models = models_from_table(d_section)
+d_rows = [(*lam_r(m["label"]), m) for m in d_models]
 d_by = {(lam, r): m for lam, r, m in d_rows}
 
-# --- the MNIST half: arch, epochs, times and the validation metrics of every run -------------------
-m_rows, train_lines = [], ["| model | arch | lambda | R | epochs | train wall / CPU s | t10k accuracy | t10k TP entropy | FP entropy (1000 random) |",
-                           "|---|---|---|---|---|---|---|---|---|"]
-for m in docs["mnist"]["models"]:
-    lam, r = lam_r(m)
+# --- the MNIST half: arch, epochs, times and the validation metrics of every run ----------------------
+m_rows = []
+train_lines = ["| model | arch | lambda | R | epochs | train wall / CPU s | t10k accuracy | t10k TP entropy | FP entropy (1000 random) |",
+               "|---|---|---|---|---|---|---|---|---|"]
+for m in mnist["models"]:
+    lam, r = lam_r(m["label"])
     name, cfg, run = mnist_run(m)
     arch = cfg["model"]["init_args"]["arch"]
     m_rows.append((lam, r, arch, m))
@@ -162,87 +216,94 @@ for m in docs["mnist"]["models"]:
         for row in csv.DictReader(open(run / "metrics.csv")):
             val.update({k: v for k, v in row.items() if k.startswith("val/") and v})
     fmt = lambda k: f"{float(val[k]):.3f}" if k in val else "-"
-    epochs = cfg["trainer"]["max_epochs"]
-    train_lines.append(f"| {m['label']} | {arch} | {lam} | {r} | {epochs} | {times} | {fmt('val/tp_acc')} | "
-                       f"{fmt('val/tp_entropy')} | {fmt('val/fp_entropy')} |")
+    train_lines.append(f"| {m['label']} | {arch} | {lam} | {r} | {cfg['trainer']['max_epochs']} | {times} | "
+                       f"{fmt('val/tp_acc')} | {fmt('val/tp_entropy')} | {fmt('val/fp_entropy')} |")
 
-# --- side by side: one line per (lambda, R) of either half ------------------------------------------
+# --- side by side: one line per (lambda, R) of either half --------------------------------------------
 cols = ["FP entropy", "TP entropy", "TP accuracy", "roughness", "flip rate"]
 side = ["| lambda | R | digits: " + " | digits: ".join(cols) + " | MNIST model | MNIST: " + " | MNIST: ".join(cols) + " |",
         "|---|---|" + "---|" * (2 * len(cols) + 1)]
-keys = sorted({(lam, r) for lam, r, _ in d_rows} | {(lam, r) for lam, r, _, _ in m_rows}, key=lambda x: (x[1], x[0]))
-for lam, r in keys:
+for lam, r in sorted(set(d_by) | {(lam, r) for lam, r, _, _ in m_rows}, key=lambda x: (x[1], x[0])):
     dm = d_by.get((lam, r))
-    here = [(a, m) for l2, r2, a, m in m_rows if (l2, r2) == (lam, r)] or [(None, None)]
-    for arch, mm in here:
+    for arch, mm in [(a, m) for l2, r2, a, m in m_rows if (l2, r2) == (lam, r)] or [(None, None)]:
         name = "-" if mm is None else f"{mm['label'].split(':')[0]} ({arch})"
-        side.append(f"| {lam} | {r} | " + " | ".join(cell(dm, k, 4 if k == "roughness" else 3) for k in cols)
-                    + f" | {name} | " + " | ".join(cell(mm, k, 4 if k == "roughness" else 3) for k in cols) + " |")
+        side.append(f"| {lam} | {r} | " + " | ".join(cell(dm, k) for k in cols) + f" | {name} | "
+                    + " | ".join(cell(mm, k) for k in cols) + " |")
 
 flat = [(lam, r, m) for lam, r, a, m in m_rows if a == "flatnet"]
 lite = {lam: m for lam, r, a, m in m_rows if a == "flatnetlite" and r == 0}
 flat0 = {lam: m for lam, r, m in flat if r == 0}
 big = {lam: m for lam, r, m in flat if r > 10000}
+r_big = max([r for _, r, _ in flat if r > 10000] or [22699])
 
 
-def lite_minus_flat(f):
-    both = [lam for lam in lite if lam in flat0]
-    return f"{np.mean([f(lite[lam]) - f(flat0[lam]) for lam in both]):+.3f}" if both else "-"
+def mean_diff(a, b):
+    return lambda f: (f"{np.mean([f(a[lam]) - f(b[lam]) for lam in a if lam in b]):+.3f}"
+                      if any(lam in b for lam in a) else "-")
 
 
-def big_minus_zero(f):
-    both = [lam for lam in big if lam in flat0]
-    return f"{np.mean([f(big[lam]) - f(flat0[lam]) for lam in both]):+.3f}" if both else "-"
+m_extra = [(f"R {r_big} - R 0 (same lambda)", mean_diff(big, flat0)),
+           ("flatnetlite - flatnet (same lambda, R 0)", mean_diff(lite, flat0))]
 
 
-r_big = max([r for _, r, _ in flat] or [0])
-m_extra = [(f"R {r_big} - R 0 (lambda 0)", big_minus_zero), ("flatnetlite - flatnet (lambda 0, 0.2; R 0)", lite_minus_flat)]
-
-
-# --- figures: the two halves in one picture (Fig. 3.15; Fig. E.1 / E.2 models) ---------------------
+# --- the figure of both halves (Fig. 3.15; the Fig. E.1 / E.2 models) ---------------------------------
 def side_figure(path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    halves = [("scikit-learn digits, compact", [(l, r, "compact", m) for l, r, m in d_rows]),
+              ("MNIST, flatnet / flatnetlite", m_rows)]
     fig, axes = plt.subplots(2, 3, figsize=(13.5, 8.2), layout="constrained")
-    for row, (title, rows) in enumerate((("scikit-learn digits, compact", [(l, r, "compact", m) for l, r, m in d_rows]),
-                                         ("MNIST, flatnet / flatnetlite", m_rows))):
+    for row, (title, rows) in enumerate(halves):
         ax = axes[row, 0]
         ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls="--")
         for lam, r, arch, m in rows:
-            tp, fp = KEYS["TP entropy"](m), KEYS["FP entropy"](m)
-            marker = {0: "o", 10000: "s"}.get(r, "D")
-            ax.scatter(tp, fp, marker=marker, c=[plt.get_cmap("viridis")(lam)], s=36,
-                       edgecolors="red" if arch == "flatnetlite" else "black", linewidths=0.8)
-        ax.set_xlim(0, 1.02); ax.set_ylim(0, 1.02)
-        ax.set_xlabel("TP entropy (held-out digits)"); ax.set_ylabel("FP entropy (random arrangements)")
-        ax.set_title(f"{title}: o R 0, s R 10000, D R {r_big}\ncolour lambda 0 (purple) - 1 (yellow); red edge: lite", fontsize=8)
-        for col, (lam0, what) in enumerate(((0.0, "Fig. E.1: lambda 0, R 0"), (0.4, "Fig. E.2: lambda 0.4, R 0")), 1):
-            pick = [m for l, r, a, m in rows if (l, r) == (lam0, 0) and a != "flatnetlite"]
+            ax.scatter(KEYS["TP entropy"](m), KEYS["FP entropy"](m), marker={0: "o", 10000: "s"}.get(r, "D"),
+                       c=[plt.get_cmap("viridis")(lam)], s=40,
+                       edgecolors="red" if arch == "flatnetlite" else "black", linewidths=0.9)
+        ax.set_xlim(0, 1.02)
+        ax.set_ylim(0, 1.02)
+        ax.set_xlabel("TP entropy (held-out digits)")
+        ax.set_ylabel("FP entropy (random arrangements)")
+        ax.set_title(f"{title} (Fig. 3.15)\no R 0, s R 10000, D R {r_big}; colour lambda 0 (purple) - 1 (yellow); "
+                     "red edge flatnetlite", fontsize=8)
+        for col, lam0 in enumerate((0.0, 0.4), 1):
             ax = axes[row, col]
+            pick = [m for l, r, a, m in rows if (l, r) == (lam0, 0) and "noise" in m and "entropy" in m["noise"]]
+            pick = sorted(pick, key=lambda m: "(lite)" in m["label"])  # the thesis's flatnet first
             if not pick:
-                ax.axis("off"); continue
+                ax.text(0.5, 0.5, f"{title}:\nno lambda {lam0}, R 0 model with rollouts here", ha="center",
+                        va="center", fontsize=8)
+                ax.axis("off")
+                continue
             m = pick[0]
             h = np.asarray(m["noise"]["entropy"])
             for line in h:
                 ax.plot(line, lw=0.7, alpha=0.35)
             ax.plot(h.mean(0), color="black", lw=1.6)
             ax.set_ylim(0, 1.02)
-            ax.set_title(f"{title}: {m['label']}\n{what} (roughness {m['noise']['roughness']['mean']:.4f})", fontsize=8)
-            ax.set_xlabel("random rollout step"); ax.set_ylabel("entropy H / log 10")
+            ax.set_title(f"{title}: {m['label']}\nentropy along random rollouts (roughness "
+                         f"{m['noise']['roughness']['mean']:.4f})", fontsize=8)
+            ax.set_xlabel("random rollout step")
+            ax.set_ylabel("entropy H / log 10")
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, bbox_inches="tight", metadata={"Software": None})
     plt.close(fig)
 
 
 side_figure(Path("docs/table_e1_side_by_side.png"))
-for src_dir, prefix in ((DIGITS, "table_e1"), (MNIST, "table_e1_mnist")):
+copies = [(MNIST, "table_e1_mnist")] + ([(DIGITS, "table_e1")] if digits is not None else [])
+for src_dir, prefix in copies:
     for src, dst in (("fp_vs_tp.png", "fp_tp.png"), ("entropy_trajectories.png", "trajectories.png")):
         shutil.copyfile(src_dir / src, Path("docs") / f"{prefix}_{dst}")
 
-ds, ms = docs["digits"]["samples"], docs["mnist"]["samples"]
-samples = lambda s: (f"{s['n_random_drawn']} random arrangements (false positives), {s['n_true_drawn']} held-out registered "
-                     f"digits (true positives), {len(s['rollout_starts'])} random rollouts of {s['rollout_steps']} steps")
+
+def samples(s):
+    return (f"{s['n_random_drawn']} random arrangements (false positives), {s['n_true_drawn']} held-out registered "
+            f"digits (true positives), {len(s['rollout_starts'])} random rollouts of {s['rollout_steps']} steps")
+
+
+d_samples = samples(digits["samples"]) if digits is not None else "as in its section below"
 text = f"""# Table E.1 study: entropy regularization and random data, on scikit-learn's digits and on MNIST
 
 Regenerate everything on this page with `bash scripts/table_e1_study.sh` (it trains what is missing,
@@ -252,14 +313,15 @@ then runs `flatplay compare --config configs/compare/table_e1.yaml --out runs/co
 - **scikit-learn's digits** (bundled, 1,797 images): 12 compact flatnets, lambda 0 ... 1.0 by 0.2, each
   with R 0 and 10000 uniform-labelled random arrangements, 6 epochs (`configs/train/flatnet_15.yaml`
   with overrides). Held out: the 20 % validation split (`split_indices`, seed 0) that training
-  leaves out. Samples: {samples(ds)}.
-- **MNIST** (issue 21; `mnist:../shared/data/mnist`, all 22,699 training images we have): the 14
-  distinct rows of Table E.1 with the thesis's own arch per row, flatnetlite for Flatnet 0 and 1,
-  flatnet for the rest (Flatnet 12 has the settings of Flatnet 6 and is that run), Adam lr 0.001,
-  batch 128, 2 epochs each, one config per row (`configs/train/flatnet_mnist_*.yaml`); R 22699 stands
-  for the table's 60000 ("all training images"). Held out: the MNIST test set (t10k), never trained
-  on; compare draws its true positives from the 2,000 t10k images `split_indices(10000, 0.2, seed 0)`
-  holds out, the validation column below uses all 10,000. Samples: {samples(ms)}.
+  leaves out. Samples: {d_samples}.
+- **MNIST** (issue 21; `mnist:../shared/data/mnist`, all 22,699 training images we have): the rows of
+  Table E.1 that `configs/compare/table_e1_mnist.yaml` lists, each with the thesis's own arch
+  (flatnetlite for Flatnet 0 and 1, flatnet for the rest), Adam lr 0.001, batch 128, 2 epochs, one
+  config per row (`configs/train/flatnet_mnist_*.yaml`, all 14 distinct rows; R 22699 stands for the
+  table's 60000, "all training images"; Flatnet 12 has the settings of Flatnet 6). Held out: the MNIST
+  test set (t10k), never trained on; compare draws its true positives from the 2,000 t10k images that
+  `split_indices(10000, 0.2, seed 0)` holds out, the training table's validation columns use all 10,000.
+  Samples: {samples(mnist["samples"])}.
 
 Both on the default ShapeGridWorld (28 x 28 grid, 8 px circles, inverted, 20 pixels); rollouts move one
 pixel one cell per step. Entropies are normalised (1 = uniform over the 10 digits); brackets are 95 %
@@ -272,37 +334,26 @@ bootstrap intervals. Full reports with all plots: `runs/compare/table_e1/report.
 
 {chr(10).join(side)}
 
-## scikit-learn's digits (compact flatnet, 6 epochs)
+{D_HEAD}{d_section.rstrip()}
 
-![FP vs TP entropy, digits (Fig. 3.15)](table_e1_fp_tp.png)
-![Entropy along random rollouts, digits (Fig. E.1/E.2)](table_e1_trajectories.png)
-
-{report.results_table(docs["digits"])}
-Resolution (Fig. 3.1): accuracy / mean top probability per grid size
-
-{report.resolution_table(docs["digits"])}
-Effect of each factor
-
-{effects(d_rows)}
-## MNIST (Table E.1 rows: flatnet / flatnetlite, 2 epochs)
-
+{M_HEAD}
 ![FP vs TP entropy, MNIST (Fig. 3.15)](table_e1_mnist_fp_tp.png)
 ![Entropy along random rollouts, MNIST (Fig. E.1/E.2)](table_e1_mnist_trajectories.png)
 
-Training (wall and CPU seconds of `flatplay train`, one torch thread; validation after the last epoch
-on all 10,000 t10k images and on 1,000 random arrangements):
+Training (wall and CPU seconds of `flatplay train`, one torch thread, nice 19 beside other jobs;
+validation after the last epoch on all 10,000 t10k images and on 1,000 random arrangements):
 
 {chr(10).join(train_lines)}
 
-{report.results_table(docs["mnist"])}
+{report.results_table(mnist)}
 Resolution (Fig. 3.1): accuracy / mean top probability per grid size
 
-{report.resolution_table(docs["mnist"])}
-Effect of each factor (flatnet rows; the last two columns compare single rows)
+{report.resolution_table(mnist)}
+Effect of each factor (flatnet rows; a correlation needs 3 or more lambdas; the last two columns
+compare rows of the same lambda)
 
 {effects(flat, m_extra)}"""
-old = Path("docs/table_e1.md").read_text() if Path("docs/table_e1.md").exists() else ""
 notes = old[old.find("## What it shows"):] if "## What it shows" in old else ""  # hand-written, kept
-atomic.write_text("docs/table_e1.md", text + ("\n" + notes if notes else ""))
+atomic.write_text(PAGE, text + ("\n" + notes if notes else ""))
 print("wrote docs/table_e1.md")
 PY

@@ -52,22 +52,28 @@ def test_train_configs_are_the_rows_of_table_e1_with_the_thesis_settings():
 
 
 def test_compare_config_compares_what_the_train_configs_write():
-    cfg = cli.build_parser().parse_args(["--config", str(ROOT / "configs/compare/table_e1_mnist.yaml"),
-                                       "--out", "unused"])
+    """Its models are runs of the train configs; every train config is there, listed or (not run yet)
+    commented out, with a label that names its Table E.1 serial, lambda and R."""
+    path = ROOT / "configs/compare/table_e1_mnist.yaml"
+    cfg = cli.build_parser().parse_args(["--config", str(path), "--out", "unused"])
     configs = train_configs()
-    entries = [Cfg.ModelEntry(**dict(m)) for m in cfg.models]
-    assert sorted(e.spec for e in entries) == sorted(
+    listed = [Cfg.ModelEntry(**dict(m)) for m in cfg.models]
+    rows = [line.strip().lstrip("#").strip() for line in path.read_text().splitlines()
+            if re.match(r"\s*(#\s*)?- \{spec: runs/table_e1_mnist/", line)]
+    every = [Cfg.ModelEntry(**yaml.safe_load(row)[0]) for row in rows]
+    assert listed and {e.spec for e in listed} <= {e.spec for e in every}
+    assert sorted(e.spec for e in every) == sorted(
         f"runs/table_e1_mnist/flatnet_mnist_{s:02d}/study/checkpoints/last.ckpt" for s in configs)
-    for e in entries:
+    for e in every:
         serial = int(re.search(r"flatnet_mnist_(\d+)", e.spec).group(1))
         lam, r = re.search(r"lambda ([\d.]+), R (\d+)", e.label).groups()
         arch, size, kappa = TABLE_E1[serial]
         assert (float(lam), int(r)) == (kappa, size) and e.label.startswith(f"Flatnet {serial}")
         assert ("(lite)" in e.label) == (arch == "flatnetlite")
     assert cfg.samples.source == "mnist:../shared/data/mnist" and cfg.env.name == "shapegrid"
-    assert len({e.label for e in entries}) == len(entries)
+    assert len({e.label for e in every}) == len(every)
     script = (ROOT / "scripts/table_e1_study.sh").read_text()
-    assert "configs/compare/table_e1_mnist.yaml" in script and "configs/train/flatnet_mnist_*.yaml" in script
+    assert "configs/compare/table_e1_mnist.yaml" in script and "configs/train/${name}.yaml" in script
 
 
 def tiny_mnist(folder: Path) -> Path:
