@@ -13,7 +13,8 @@
 # Trained checkpoints are kept; a rerun trains only what is missing (FORCE=1 retrains).
 # The hand-written section '## What it shows' of docs/table_e1.md is kept across reruns.
 # Sized for 2 CPU cores: THREADS (default 1) torch threads per run; JOBS (default 1) MNIST runs at once
-# (each logs to runs/table_e1_mnist/NAME.log). Only one half: PART=digits or PART=mnist; the page is
+# (each logs to runs/table_e1_mnist/NAME.log). Only one half: PART=digits or PART=mnist (PART=page: only
+# the page, from the comparisons there are); the page is
 # written whenever the MNIST comparison exists (without the digits comparison it keeps its digits
 # section from the run before and says so).
 set -euo pipefail
@@ -242,7 +243,17 @@ def mean_diff(a, b):
                       if any(lam in b for lam in a) else "-")
 
 
-m_extra = [(f"R {r_big} - R 0 (same lambda)", mean_diff(big, flat0)),
+def step_02(f):
+    """lambda 0.2 - lambda 0 at R 0, averaged over the archs that have both (Flatnet 1 - 0, 2 - 15)."""
+    by = {}
+    for lam, r, a, m in m_rows:
+        if r == 0:
+            by.setdefault(a, {})[lam] = m
+    d = [f(v[0.2]) - f(v[0.0]) for v in by.values() if 0.0 in v and 0.2 in v]
+    return f"{np.mean(d):+.3f}" if d else "-"
+
+
+m_extra = [("lambda 0.2 - 0 (R 0, same arch)", step_02), (f"R {r_big} - R 0 (same lambda)", mean_diff(big, flat0)),
            ("flatnetlite - flatnet (same lambda, R 0)", mean_diff(lite, flat0))]
 
 
@@ -269,10 +280,14 @@ def side_figure(path):
                      "red edge flatnetlite", fontsize=8)
         for col, lam0 in enumerate((0.0, 0.4), 1):
             ax = axes[row, col]
-            pick = [m for l, r, a, m in rows if (l, r) == (lam0, 0) and "noise" in m and "entropy" in m["noise"]]
-            pick = sorted(pick, key=lambda m: "(lite)" in m["label"])  # the thesis's flatnet first
+            with_rollouts = [(l, a, m) for l, r, a, m in rows if r == 0 and "entropy" in m["noise"]]
+            pick = [(a, m) for l, a, m in with_rollouts if l == lam0]
+            if not pick and col == 2 and with_rollouts:  # no lambda 0.4 here: the most regularized R 0 model
+                top = max(l for l, _, _ in with_rollouts if l > 0) if any(l > 0 for l, _, _ in with_rollouts) else None
+                pick = [(a, m) for l, a, m in with_rollouts if l == top]
+            pick = [m for a, m in sorted(pick, key=lambda am: am[0] == "flatnetlite")]  # the thesis's flatnet first
             if not pick:
-                ax.text(0.5, 0.5, f"{title}:\nno lambda {lam0}, R 0 model with rollouts here", ha="center",
+                ax.text(0.5, 0.5, f"{title}:\nno lambda {lam0}, R 0 model with rollouts here\n(see this half's own pictures)", ha="center",
                         va="center", fontsize=8)
                 ax.axis("off")
                 continue
@@ -349,8 +364,8 @@ validation after the last epoch on all 10,000 t10k images and on 1,000 random ar
 Resolution (Fig. 3.1): accuracy / mean top probability per grid size
 
 {report.resolution_table(mnist)}
-Effect of each factor (flatnet rows; a correlation needs 3 or more lambdas; the last two columns
-compare rows of the same lambda)
+Effect of each factor (flatnet rows; a correlation needs 3 or more lambdas; the last three columns
+compare single rows: Table E.1's pairs)
 
 {effects(flat, m_extra)}"""
 notes = old[old.find("## What it shows"):] if "## What it shows" in old else ""  # hand-written, kept
