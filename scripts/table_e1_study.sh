@@ -52,10 +52,10 @@ train_mnist() {
   local dir="runs/table_e1_mnist/${name}/study" log="runs/table_e1_mnist/${name}.log"
   rm -rf "$dir"; mkdir -p runs/table_e1_mnist
   echo "train $name ($1)"
-  if ! /usr/bin/time -f "%e s wall, %U s user + %S s system" -o "runs/table_e1_mnist/${name}.time" \
-       "$PY" -m train.cli fit --config "$1" --trainer.enable_progress_bar false >"$log" 2>&1; then
-    echo "FAILED $name; the end of $log:"; tail -20 "$log"; return 1
-  fi
+  local TIMEFORMAT="%R s wall, %U s user + %S s system" rc=0
+  { time "$PY" -m train.cli fit --config "$1" --trainer.enable_progress_bar false >"$log" 2>&1; } \
+    2>"runs/table_e1_mnist/${name}.time" || rc=$?
+  if (( rc )); then echo "FAILED $name; the end of $log:"; tail -20 "$log"; return 1; fi
   mv "runs/table_e1_mnist/${name}.time" "$dir/time.txt"
   echo "trained $name: $(cat "$dir/time.txt")"
 }
