@@ -143,9 +143,10 @@ def noise_table(path: Path) -> tuple[list[str], dict[str, dict]]:
 
 def timing(sweeps: Path) -> list[str]:
     file = sweeps / "section35_timing.jsonl"
-    lines = ["| sweep | runs played | wall time | runs per second | workers |", "|---|---|---|---|---|"]
+    lines = ["| sweep | runs played | wall time | runs per second | workers | machine | finished |",
+             "|---|---|---|---|---|---|---|"]
     if not file.exists():
-        return lines + ["| (no timing recorded) | | | | |"]
+        return lines + ["| (no timing recorded) | | | | | | |"]
     latest = {}
     for line in file.read_text().splitlines():
         rec = json.loads(line)
@@ -155,7 +156,7 @@ def timing(sweeps: Path) -> list[str]:
         for rec in latest.get(name, []):
             rps = rec["played"] / rec["seconds"] if rec["seconds"] else math.nan
             lines.append(f"| {name} | {rec['played']} | {rec['seconds'] / 60:.1f} min | {rps:.3f} | "
-                         f"{rec['workers']} {rec['executor']} ({rec['at']}) |")
+                         f"{rec['workers']} {rec['executor']} | {rec.get('cpu', '-')} | {rec['at']} |")
     return lines
 
 
@@ -184,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
             f"run directories in `{sweeps}/`, the noise comparison `configs/compare/section35_noise.yaml`). The "
             "same sweeps run unchanged on a Ray cluster: `EXECUTOR=ray ADDRESS=auto bash scripts/section35_study.sh`. "
             "A rerun (or a run after an interruption) plays only the runs that are missing.", "",
+            "```bash", "bash scripts/section35_study.sh   # the five sweeps, the noise comparison and this page", "```", "",
             "Reward models: the shipped `builtin:tangram` (Tangram) and `builtin:digits` (ShapeGridWorld, the "
             "MNIST model). Neither is final: the Tangram-figures issue (20) and the MNIST issue (21) are still "
             "open, so these are the current builtins, and the studies should be rerun on whatever those issues ship. "
@@ -223,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     text += ["## Reward noise by temperature and category set (Sections 3.2.1, 3.4.2, 3.4.3)", "", *noise_lines, "",
              "## Wall time on this machine", "",
              "Each sweep's wall time as `scripts/section35_study.sh` measured it (local workers, one torch thread "
-             "each, under nice 10), on the machine that made the page:", "", *timing(sweeps), ""]
+             "each, under nice 10; a sweep that had nothing left to play is not listed):", "", *timing(sweeps), ""]
     atomic.write_text(doc, "\n".join(text))
     print(f"wrote {doc}")
     return 0

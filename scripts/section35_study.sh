@@ -23,6 +23,7 @@ OUT=${OUT:-runs/sweep}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 STUDIES="section35_regularization section35_temperature section35_categories section35_rair_tangram section35_rair_shapegrid"
 mkdir -p "$OUT"
+CPU="$(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2 | xargs || true), $(getconf _NPROCESSORS_ONLN) cores"
 finished() { if [[ -d "$OUT/$1" ]]; then find "$OUT/$1" -name summary.json | wc -l; else echo 0; fi; }
 sweep() {  # sweep NAME: run configs/sweep/NAME.yaml into $OUT/NAME, resuming; log its wall time
   local name=$1; shift
@@ -32,12 +33,13 @@ sweep() {  # sweep NAME: run configs/sweep/NAME.yaml into $OUT/NAME, resuming; l
   local before start
   before=$(finished "$name"); start=$SECONDS
   nice -n 10 $PY -m flatplay.cli sweep "${args[@]}" "$@" || echo "sweep $name: some runs failed (see $OUT/$name/sweep.csv)"
-  printf '{"study": "%s", "played": %d, "seconds": %d, "workers": %s, "executor": "%s", "at": "%s"}\n' \
+  printf '{"study": "%s", "played": %d, "seconds": %d, "workers": %s, "executor": "%s", "at": "%s", "cpu": "%s"}\n' \
     "$name" "$(( $(finished "$name") - before ))" "$(( SECONDS - start ))" "$WORKERS" "$EXECUTOR" \
-    "$(date -u +%FT%TZ)" >> "$OUT/section35_timing.jsonl"
+    "$(date -u +%FT%TZ)" "$CPU" >> "$OUT/section35_timing.jsonl"
 }
 
 for s in $STUDIES; do sweep "$s"; done
 nice -n 10 $PY -m flatplay.cli compare --config configs/compare/section35_noise.yaml --out runs/compare/section35_noise
-[[ -n "${SWEEPS_ONLY:-}" ]] && exit 0
-$PY scripts/section35_report.py --sweeps "$OUT" --noise runs/compare/section35_noise --doc docs/section35.md
+if [[ -z "${SWEEPS_ONLY:-}" ]]; then
+  $PY scripts/section35_report.py --sweeps "$OUT" --noise runs/compare/section35_noise --doc docs/section35.md
+fi

@@ -174,7 +174,7 @@ def test_report_writes_the_page_with_every_study(tiny_sweeps, tmp_path):
     for heading in ("Regularization strengths", "Temperature tau", "The number of categories", "RaIR weight lambda on Tangram",
                     "RaIR weight lambda on ShapeGridWorld", "Wall time on this machine"):
         assert f"## {heading}" in text
-    assert "| section35_temperature | 6 | 2.0 min | 0.050 | 2 local" in text
+    assert "| section35_temperature | 6 | 2.0 min | 0.050 | 2 local | - |" in text
     for tag in ("regularization", "temperature", "categories", "rair_tangram", "rair_shapegrid"):
         for suffix in ("", "_steps", "_montage"):
             png = doc.parent / f"section35_{tag}{suffix}.png"
