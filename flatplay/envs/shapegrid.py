@@ -527,9 +527,10 @@ class ShapeGridCore(EnvCore):
         neighbours of a stroke): the "random pixels" of the thesis's Section 3.5.2 ("neater with fewer
         random pixels"), as a count. Pixels sharing a cell count as one lit cell.
 
-        Calibrated on the default grid (28 x 28, 20 pixels; tests/test_section35.py pins the counts on
-        hand-made states): a cell of a registered MNIST test digit is stray with ``radius`` 3 in about
-        4 % of cases, a cell of a random arrangement of the reset distribution in about 35 %."""
+        Calibrated on the default grid (28 x 28, 20 pixels; 1000 states each): with ``radius`` 3 about
+        5 % of the lit cells of registered MNIST digits (``true_creations``, held-out split) are stray
+        (1.0 per digit) and 35 % of a random arrangement's (7.1); radius 2 would call half of a digit's
+        cells stray (51 %, random 58 %), radius 4 hardly any digit cell but fewer random ones (0.2 %, 19 %). tests/test_section35.py pins counts on hand-made states."""
         if not (isinstance(radius, (int, np.integer)) and not isinstance(radius, bool) and radius >= 1):
             _fail(f"stray_cells: radius must be an integer >= 1, got {radius!r}")
         cells = self.cells(states)                                         # [..., n, 2]
