@@ -262,7 +262,9 @@ SLOW = {"planner": {"horizon": 8, "n_trajectories": 256, "elites_size": 5, "n_in
 
 @pytest.mark.parametrize("sig, status, name", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "Ctrl-C")])
 def test_sigterm_and_ctrl_c_stop_resumably_with_one_line(tmp_path, sig, status, name):
-    data = config_data(max_steps=12, cache=False)
+    # 60 steps: the signal goes after the second step, and the run must still be going when it lands
+    # (12 steps finished in 0.4 s on an idle machine, before the signal: the run exited 0)
+    data = config_data(max_steps=60, cache=False)
     data["planner"].update(SLOW["planner"])
     cfg = tmp_path / "cfg.yaml"
     cfg.write_text(yaml.safe_dump(data))
