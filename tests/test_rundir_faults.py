@@ -260,17 +260,24 @@ def test_post_hoc_reader_checks_the_trajectory_against_the_env(tmp_path, referen
 SLOW = {"planner": {"horizon": 8, "n_trajectories": 256, "elites_size": 5, "n_inner_iterations": 3}}
 
 
+def _default_signals() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig, status, name", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "Ctrl-C")])
 def test_sigterm_and_ctrl_c_stop_resumably_with_one_line(tmp_path, sig, status, name):
-    # 60 steps: the signal goes after the second step, and the run must still be going when it lands
-    # (12 steps finished in 0.4 s on an idle machine, before the signal: the run exited 0)
-    data = config_data(max_steps=60, cache=False)
+    data = config_data(max_steps=12, cache=False)
     data["planner"].update(SLOW["planner"])
     cfg = tmp_path / "cfg.yaml"
     cfg.write_text(yaml.safe_dump(data))
     out = tmp_path / "cut"
+    # the child gets the default SIGINT/SIGTERM handling whatever this process inherited: a shell starts
+    # background jobs with SIGINT ignored, and Python then never raises KeyboardInterrupt (the run
+    # would finish with exit 0, as it did under `bash -c '... &'`)
     proc = subprocess.Popen(CMD + ["--config", str(cfg), "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=ENV)  # bytes: text mode would turn the bar's \r into \n
+                            stderr=subprocess.PIPE, env=ENV,  # bytes: text mode would turn the bar's \r into \n
+                            preexec_fn=_default_signals)
     steps = out / "steps.jsonl"
     deadline = time.monotonic() + 120
     while (not steps.exists() or len(steps.read_text().splitlines()) < 2) and proc.poll() is None:
