@@ -115,3 +115,47 @@ def test_validation_metrics_are_the_mean_over_every_ddp_rank(tiny_mnist):
     assert set(one) == {"val/tp_acc", "val/tp_entropy", "val/tp_top_prob", "val/fp_entropy", "val/fp_top_prob"}
     for key, value in one.items():
         assert two[key] == pytest.approx(value, abs=1e-5), key
+
+
+def test_ensemble_members_train_apart_and_average_their_probabilities(tiny_mnist, tmp_path):
+    """members=3: three networks from different initial weights, each with its own loss (3.2);
+    the training loss is their mean, and the exported scorer's softmax is the mean of the members'
+    softmaxes, on images and on states (the fast path) alike."""
+    from flatplay.scorers import load_scorer
+    from flatplay.scorers.flatnet import FlatnetEnsemble
+    from train.export import export
+
+    L.seed_everything(0)
+    dm = DigitsGridDataModule(source=f"mnist:{tiny_mnist}", val_random=20, random_size=30, batch_size=32)
+    model = FlatnetModule(kappa=0.3, lr=3e-3, members=3)
+    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False)
+    trainer.fit(model, dm)
+    assert isinstance(model.net, FlatnetEnsemble) and len(model.net.members) == 3
+    w = [m[0].weight.detach() for m in model.net.members]
+    assert not torch.allclose(w[0], w[1]) and not torch.allclose(w[1], w[2])
+
+    x, target, labelled = next(iter(dm.train_dataloader()))
+    model.eval()
+    model.log = model.log_dict = lambda *a, **k: None  # training_step outside the loop
+    with torch.no_grad():
+        loss = model.training_step((x, target, labelled), 0)
+        each = [regularized_loss(m(x), target, labelled, 0.3, 1.0)["loss"] for m in model.net.members]
+    assert loss.item() == pytest.approx(torch.stack(each).mean().item(), rel=1e-6)
+    assert max(each).item() - min(each).item() > 1e-4  # three different networks
+
+    ckpt = tmp_path / "e.ckpt"
+    trainer.save_checkpoint(ckpt)
+    out = export(ckpt, tmp_path / "e.safetensors")
+    scorer = load_scorer(str(out))
+    assert scorer.meta["architecture"]["members"] == 3 and "x 3" in repr(scorer)
+    states = dm.core.reset(np.random.default_rng(3), 7)
+    images = dm.core.render(states)
+    with torch.no_grad():
+        probs = torch.softmax(torch.stack([m(dm.to_input(images)) for m in model.net.members]), -1).mean(0)
+    got = torch.softmax(torch.from_numpy(scorer.logits(images)), -1)
+    np.testing.assert_allclose(got.numpy(), probs.numpy(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(scorer.state_logits(dm.core)(states), scorer.logits(images))
+    # a single network's checkpoint records no members key (files made before ensembles unchanged)
+    single = FlatnetModule(num_classes=10)
+    assert "members" not in single.scorer_metadata()["architecture"]

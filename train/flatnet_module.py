@@ -21,7 +21,7 @@ import torch
 
 from flatplay.errors import check
 from flatplay.scorers.checkpoint import scorer_metadata
-from flatplay.scorers.flatnet import ARCHS, build_flatnet
+from flatplay.scorers.flatnet import ARCHS, FlatnetEnsemble, build_flatnet
 from train.checkpoint_io import check_resume_fits
 from train.losses import regularized_loss
 from train.metrics import validation_metrics
@@ -35,14 +35,20 @@ class FlatnetModule(L.LightningModule):
         lr: Adam learning rate (1e-3, Appendix E).
         num_classes: taken from the DataModule when left None.
         input_size: side of the network input; must equal the DataModule's ``input_size``.
+        members: 1 (default) trains one network; K > 1 an ensemble of K
+            (``flatplay.scorers.flatnet.FlatnetEnsemble``): K networks from different initial
+            weights on the same batches, each with the loss (3.2) of its own logits (the loss is the
+            mean over members); validation and the exported scorer use their mean probabilities.
     """
 
     def __init__(self, arch: str = "compact", kappa: float = 0.0, random_weight: float = 1.0, lr: float = 1e-3,
-                 num_classes: int | None = None, input_size: int = 28):
+                 num_classes: int | None = None, input_size: int = 28, members: int = 1):
         super().__init__()
         check(arch in ARCHS, f"arch must be one of {list(ARCHS)}, got {arch!r}")
         check(kappa >= 0, f"kappa must be >= 0, got {kappa}")
         check(lr > 0, f"lr must be > 0, got {lr}")
+        check(isinstance(members, int) and not isinstance(members, bool) and members >= 1,
+              f"members must be an integer >= 1, got {members!r}")
         self.save_hyperparameters()
         self.net: torch.nn.Module | None = None
         self.data_meta: dict[str, Any] = {}
@@ -52,7 +58,7 @@ class FlatnetModule(L.LightningModule):
 
     def _build(self, num_classes: int, input_size: int) -> None:
         self.hparams.num_classes = int(num_classes)
-        self.net = build_flatnet(self.hparams.arch, int(num_classes), int(input_size))
+        self.net = build_flatnet(self.hparams.arch, int(num_classes), int(input_size), int(self.hparams.members))
 
     def setup(self, stage: str) -> None:
         dm = self.trainer.datamodule  # setup runs inside a Trainer; datamodule is None without one
@@ -74,7 +80,12 @@ class FlatnetModule(L.LightningModule):
 
     def training_step(self, batch, batch_idx):
         x, target, labelled = batch
-        parts = regularized_loss(self(x), target, labelled, self.hparams.kappa, self.hparams.random_weight)
+        if isinstance(self.net, FlatnetEnsemble):  # every member its own loss (3.2); their mean
+            each = [regularized_loss(z, target, labelled, self.hparams.kappa, self.hparams.random_weight)
+                    for z in self.net.member_logits(x)]
+            parts = {k: torch.stack([p[k] for p in each]).mean() for k in each[0]}
+        else:
+            parts = regularized_loss(self(x), target, labelled, self.hparams.kappa, self.hparams.random_weight)
         self.log_dict({f"train/{k}": v for k, v in parts.items()}, prog_bar=False, batch_size=len(x))
         self.log("train_loss", parts["loss"], prog_bar=True, batch_size=len(x))
         return parts["loss"]
@@ -93,7 +104,8 @@ class FlatnetModule(L.LightningModule):
         meta = self.data_meta
         return scorer_metadata(
             "flatnet", {"arch": self.hparams.arch, "input_size": int(self.hparams.input_size),
-                        "num_classes": int(self.hparams.num_classes)},
+                        "num_classes": int(self.hparams.num_classes),
+                        **({"members": int(self.hparams.members)} if self.hparams.members > 1 else {})},
             meta.get("categories", [str(i) for i in range(self.hparams.num_classes)]),
             render=meta.get("render"), normalization=meta.get("normalization", {"mean": [0.5], "std": [0.5]}),
             train_config=train_config(self))
@@ -105,6 +117,7 @@ class FlatnetModule(L.LightningModule):
         meta = checkpoint.get("flatplay") or {}
         arch = meta.get("architecture", {})
         if self.net is None and arch:
+            self.hparams.members = int(arch.get("members", 1))
             self._build(arch["num_classes"], arch["input_size"])
         check_resume_fits(self, checkpoint)
         self.data_meta = {k: meta[k] for k in ("categories", "render", "normalization") if k in meta}

@@ -15,10 +15,20 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
 * ``"flatnetlite"``: the same with FC 512 in place of FC 2048 (23.97 M parameters at 58 x 58,
   matching the published 23.9 M; the lite layer list itself is not published, this is inferred
   from the parameter count).
+
+An **ensemble** (``members=K > 1``, :class:`FlatnetEnsemble`) is K networks of one architecture,
+trained side by side from different initial weights on the same batches (each member with its own
+loss, train.FlatnetModule), whose probabilities are averaged: its logits are
+``log((1/K) sum_k softmax(z_k))``, so ``softmax(logits) = mean_k p_k`` at tau 1. An input that
+fools one member (a state the planner found where that member is confidently wrong) moves the mean
+only as far as the members agree (Lakshminarayanan et al. 2017, deep ensembles; the reward-hacking
+defence of learned-reward RL). Its checkpoint is one file; ``architecture.members`` records K
+(absent for a single network, so existing checkpoints are unchanged).
 """
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import Any, Callable, NamedTuple
 
@@ -48,10 +58,31 @@ def _flat_features(features: nn.Sequential, input_size: int) -> int:
     return channels * side * side
 
 
+class FlatnetEnsemble(nn.Module):
+    """K flatnets whose probabilities are averaged (module docstring); ``members`` holds them."""
+
+    def __init__(self, members: list[nn.Module]):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def member_logits(self, x: torch.Tensor) -> torch.Tensor:
+        """``[K, N, C]``: every member's logits (training gives each member its own loss)."""
+        return torch.stack([m(x) for m in self.members])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``[N, C]``: ``log(mean_k softmax(z_k))``, the log of the mean probabilities."""
+        z = self.member_logits(x)
+        return torch.logsumexp(torch.log_softmax(z, dim=-1), dim=0) - math.log(len(self.members))
+
+
 def inference_order(net: nn.Module) -> nn.Module:
     """``net`` with every ReLU that directly precedes a max pool moved after it (a Sequential of
     the same modules): ``maxpool(relu(x)) == relu(maxpool(x))`` exactly, since ReLU is monotone,
-    and the ReLU then runs on a quarter of the values. Other networks come back unchanged."""
+    and the ReLU then runs on a quarter of the values; an ensemble gets it member by member (one
+    pass of wider, grouped layers instead was measured 4x slower on a CPU in channels-last).
+    Other networks come back unchanged."""
+    if isinstance(net, FlatnetEnsemble):
+        return FlatnetEnsemble([inference_order(m) for m in net.members])
     if not isinstance(net, nn.Sequential):
         return net
     layers = list(net)
@@ -91,8 +122,10 @@ ARCHS: dict[str, Arch] = {"compact": Arch(8, _compact), "flatnetlite": Arch(6, p
                           "flatnet": Arch(6, partial(_two_conv, 2048))}
 
 
-def build_flatnet(arch: str = "compact", num_classes: int = 10, input_size: int = 28) -> nn.Module:
-    """The flatnet classifier ``arch`` for ``num_classes`` classes on ``input_size``-pixel grey input."""
+def build_flatnet(arch: str = "compact", num_classes: int = 10, input_size: int = 28, members: int = 1) -> nn.Module:
+    """The flatnet classifier ``arch`` for ``num_classes`` classes on ``input_size``-pixel grey input;
+    with ``members > 1`` a :class:`FlatnetEnsemble` of that many, built one after the other from
+    the global torch generator (so each starts from its own weights)."""
     if arch not in ARCHS:
         raise ConfigError(f"arch: expected one of {list(ARCHS)}, got {arch!r}")
     if not (isinstance(num_classes, int) and num_classes >= 2):
@@ -100,7 +133,11 @@ def build_flatnet(arch: str = "compact", num_classes: int = 10, input_size: int 
     low = ARCHS[arch].min_input
     if not (isinstance(input_size, int) and input_size >= low):
         raise ConfigError(f"input_size: expected an integer >= {low} for {arch!r}, got {input_size!r}")
-    return ARCHS[arch].build(num_classes, input_size)
+    if isinstance(members, bool) or not (isinstance(members, int) and members >= 1):
+        raise ConfigError(f"members: expected an integer >= 1, got {members!r}")
+    if members == 1:
+        return ARCHS[arch].build(num_classes, input_size)
+    return FlatnetEnsemble([ARCHS[arch].build(num_classes, input_size) for _ in range(members)])
 
 
 def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str, Any],
@@ -112,7 +149,7 @@ def flatnet_from_checkpoint(state_dict: dict[str, torch.Tensor], meta: dict[str,
                             f"got {str(arch['arch'])[:60]!r}")
     what = f"checkpoint {options.source}: its weights do not fit the {arch['arch']!r} flatnet in its metadata"
     try:
-        build = partial(build_flatnet, arch["arch"], arch["num_classes"], arch["input_size"])
+        build = partial(build_flatnet, arch["arch"], arch["num_classes"], arch["input_size"], arch.get("members", 1))
         check_weights_fit(build, state_dict, what)  # on the meta device: nothing allocated before the check
     except ConfigError as e:
         raise FlatplayError(f"checkpoint {options.source}: metadata {e}") from None
@@ -198,4 +235,6 @@ class FlatnetScorer:
 
     def __repr__(self) -> str:
         a = self.meta["architecture"]
-        return f"FlatnetScorer({a['arch']}, {len(self.categories)} classes, {self.input_size}, {self.device})"
+        k = a.get("members", 1)
+        return (f"FlatnetScorer({a['arch']}{f' x {k}' if k > 1 else ''}, {len(self.categories)} classes, "
+                f"{self.input_size}, {self.device})")

@@ -35,7 +35,7 @@ def _openclip_spec(rest: str, options: LoadOptions):
 # Size limits: far above any model of the thesis (flatnet inputs 28-58 px; CLIP up to ViT-bigG), far
 # below what would exhaust a machine's memory. (The loaders also build each network on torch's meta
 # device first and compare it with the file's weights, so no network is larger than its file.)
-FLATNET_LIMITS = {"input_size": (1, 512), "num_classes": (2, 100_000)}
+FLATNET_LIMITS = {"input_size": (1, 512), "num_classes": (2, 100_000), "members": (1, 64)}
 OPENCLIP_LIMITS = {
     "model_cfg.embed_dim": (1, 16_384),
     **{f"model_cfg.vision_cfg.{k}": v for k, v in {"image_size": (1, 2048), "layers": (1, 256), "width": (1, 16_384),
