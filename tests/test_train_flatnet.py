@@ -159,3 +159,5 @@ def test_ensemble_members_train_apart_and_average_their_probabilities(tiny_mnist
     # a single network's checkpoint records no members key (files made before ensembles unchanged)
     single = FlatnetModule(num_classes=10)
     assert "members" not in single.scorer_metadata()["architecture"]
+    assert "members" not in single.scorer_metadata()["train_config"]["model"]
+    assert scorer.meta["train_config"]["model"]["members"] == 3

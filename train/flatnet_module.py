@@ -108,7 +108,7 @@ class FlatnetModule(L.LightningModule):
                         **({"members": int(self.hparams.members)} if self.hparams.members > 1 else {})},
             meta.get("categories", [str(i) for i in range(self.hparams.num_classes)]),
             render=meta.get("render"), normalization=meta.get("normalization", {"mean": [0.5], "std": [0.5]}),
-            train_config=train_config(self))
+            train_config=_without_single_members(train_config(self)))
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["flatplay"] = self.scorer_metadata()
@@ -129,6 +129,14 @@ def training_context(trainer: L.Trainer) -> dict[str, Any]:
     context = {"data": {"class": type(dm).__name__, **_plain(dm.hparams)}} if dm is not None else {}
     context["trainer"] = {"max_epochs": trainer.max_epochs, "precision": str(trainer.precision)}
     return context
+
+
+def _without_single_members(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` without ``model.members`` when it is 1: a single network's metadata stays what it
+    was before ensembles existed, so the shipped builtin:digits rebuilds byte for byte."""
+    if config.get("model", {}).get("members") == 1:
+        config["model"] = {k: v for k, v in config["model"].items() if k != "members"}
+    return config
 
 
 def train_config(module: L.LightningModule) -> dict[str, Any]:

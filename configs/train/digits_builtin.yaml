@@ -1,7 +1,5 @@
 # The shipped default model builtin:digits (flatplay/scorers/builtin/digits.safetensors).
-# An ensemble of 3 compact flatnets (members: 3; flatplay.scorers.flatnet.FlatnetEnsemble: three
-# networks from different initial weights, trained side by side on the same batches, each with its
-# own loss; the scorer averages their probabilities), each entropy-regularized (3.2) with lambda = 0.4, R = 3000 uniform-labelled random
+# Compact flatnet, entropy-regularized (3.2) with lambda = 0.4, R = 3000 uniform-labelled random
 # arrangements (Appendix E) and 3000 scrambled digits with soft targets, trained on real MNIST
 # (issue 21) registered to the default ShapeGridWorld (28 x 28, 8 px circles, inverted, n_pixels 20;
 # registration A.1.1). Held out: the MNIST test set (t10k, 10,000 images), registered the same way.
@@ -30,8 +28,6 @@ model:
   class_path: train.FlatnetModule
   init_args:
     arch: compact
-    members: 3              # issue 21: one network was fooled by 5 of 10 demo runs (4 agreed);
-                            # 3 networks trained apart (seeds 0-2), averaged: 8 of 10 agreed (docs/recognizability.md)
     kappa: 0.4
     lr: 0.001
 data:

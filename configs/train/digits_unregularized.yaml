@@ -2,7 +2,7 @@
 # docs/recognizability.md): configs/train/digits_builtin.yaml with the entropy penalty (3.2) off
 # (kappa = lambda = 0) and no extra training data (random_size 0: no uniform-labelled random
 # arrangements, scrambled_size 0: no scrambled digits with soft targets). Everything else is the same:
-# the ensemble of 3 compact flatnets, the first 10,000 MNIST training images (../shared/data/mnist) registered to the
+# the compact flatnet, the first 10,000 MNIST training images (../shared/data/mnist) registered to the
 # default ShapeGridWorld, held out the MNIST test set, 12 epochs, seed 0, one torch thread,
 # deterministic. So the study compares exactly what regularization adds. Not shipped: scripts/recognizability_study.sh trains it into runs/recognizability/ and exports
 #   flatplay train --config configs/train/digits_unregularized.yaml
@@ -14,7 +14,6 @@ model:
   class_path: train.FlatnetModule
   init_args:
     arch: compact
-    members: 3              # the same ensemble of 3 as builtin:digits
     kappa: 0.0
     lr: 0.001
 data:
