@@ -355,7 +355,7 @@ bootstrap intervals. Full reports with all plots: `runs/compare/table_e1/report.
 ![FP vs TP entropy, MNIST (Fig. 3.15)](table_e1_mnist_fp_tp.png)
 ![Entropy along random rollouts, MNIST (Fig. E.1/E.2)](table_e1_mnist_trajectories.png)
 
-Training (wall and CPU seconds of `flatplay train`, one torch thread, nice 19 beside other jobs;
+Training (wall and CPU seconds of `flatplay train`, one torch thread (`THREADS=1`), beside other jobs on the same machine (the machine and the totals: the last section);
 validation after the last epoch on all 10,000 t10k images and on 1,000 random arrangements):
 
 {chr(10).join(train_lines)}
