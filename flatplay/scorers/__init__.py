@@ -11,6 +11,7 @@ Spec forms (docs/INTERFACES.md "Scorers"):
 ``openclip:MODEL:random``          random weights (tests, benchmarks)
 ``openclip:local-dir:PATH``        open_clip's folder format (``open_clip_config.json`` + weights)
 ``builtin:NAME``                   ``flatplay/scorers/builtin/NAME.safetensors``
+``ensemble:SPEC,SPEC,...``         the members' mean belief (:mod:`flatplay.scorers.ensemble`)
 ``KIND:REST``                      a kind registered with a spec loader (``from_spec``)
 =================================  =========================================================
 

@@ -1,8 +1,9 @@
 """The scorer kinds that ship, as rows of the kinds table (:mod:`flatplay.scorers.kinds`), registered
 with the same :func:`~flatplay.scorers.kinds.register_kind` call a user's kind makes.
 
-``flatnet`` (the entropy-regularized classifiers, :mod:`flatplay.scorers.flatnet`) and ``openclip``
-(CLIP, :mod:`flatplay.scorers.openclip`). The loader modules import torch / open_clip, so the rows
+``flatnet`` (the entropy-regularized classifiers, :mod:`flatplay.scorers.flatnet`), ``openclip``
+(CLIP, :mod:`flatplay.scorers.openclip`) and ``ensemble`` (the mean belief of several scorers,
+``ensemble:SPEC,SPEC``, :mod:`flatplay.scorers.ensemble`; specs only, no checkpoint files). The loader modules import torch / open_clip, so the rows
 point at small functions here that import them only when a scorer of that kind is loaded; the table
 itself imports none of them (the arrows point one way: loader -> table).
 """
@@ -26,6 +27,12 @@ def _openclip_checkpoint(state_dict: dict[str, Any], meta: dict[str, Any], optio
     return openclip_from_checkpoint(state_dict, meta, options)
 
 
+def _ensemble_spec(rest: str, options: LoadOptions):
+    from flatplay.scorers.ensemble import ensemble_from_spec
+
+    return ensemble_from_spec(rest, options)
+
+
 def _openclip_spec(rest: str, options: LoadOptions):
     from flatplay.scorers.openclip import openclip_from_spec
 
@@ -47,3 +54,4 @@ register_kind("flatnet", architecture=("arch", "input_size", "num_classes"), fro
               limits=FLATNET_LIMITS)
 register_kind("openclip", architecture=("model_name", "model_cfg"), from_checkpoint=_openclip_checkpoint,
               from_spec=_openclip_spec, prompts=True, limits=OPENCLIP_LIMITS)
+register_kind("ensemble", architecture=(), from_spec=_ensemble_spec)

@@ -1,0 +1,92 @@
+"""The ``ensemble:SPEC,SPEC`` scorer (flatplay/scorers/ensemble.py): the mean belief of its members."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flatplay.envs import make_core
+from flatplay.errors import ConfigError, FlatplayError
+from flatplay.rewards import SemanticsReward
+from flatplay.rewards.entropy import entropy, softmax
+from flatplay.scorers import load_scorer
+from flatplay.scorers.checkpoint import save_export, scorer_metadata
+from flatplay.scorers.fits import check_scorer_fits
+from flatplay.scorers.flatnet import build_flatnet
+from helpers_clip import make_tiny_clip_dir, make_tiny_flatnet_export
+
+
+@pytest.fixture(scope="module")
+def two_flatnets(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ensemble")
+    return [str(make_tiny_flatnet_export(folder / f"net{s}.safetensors", seed=s)) for s in (0, 1)]
+
+
+def test_belief_is_the_mean_of_the_members_beliefs(two_flatnets):
+    a, b = two_flatnets
+    core = make_core("shapegrid")
+    images = core.render(core.reset(np.random.default_rng(0), 9))
+    ens = load_scorer(f"ensemble:{a}, {b}")
+    p_a, p_b = (softmax(load_scorer(s).logits(images)) for s in (a, b))
+    assert not np.allclose(p_a, p_b, atol=1e-3)  # the members differ, so the mean is a real mixture
+    p = softmax(ens.logits(images))
+    np.testing.assert_allclose(p, (p_a + p_b) / 2, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-6)
+    # the mean of a distribution with itself is that distribution
+    np.testing.assert_allclose(softmax(load_scorer(f"ensemble:{a},{a}").logits(images)), p_a, rtol=1e-5, atol=1e-7)
+    assert ens.categories == list("0123456789") and ens.meta["kind"] == "ensemble"
+    assert ens.meta["members"] == [a, b] and ens.meta["render"]["env"] == "shapegrid"
+    assert "architecture" not in ens.meta  # per-member metadata is not claimed for the ensemble
+
+
+def test_semantics_reward_is_minus_the_entropy_of_the_mean_belief(two_flatnets):
+    a, b = two_flatnets
+    core = make_core("shapegrid")
+    states = core.reset(np.random.default_rng(3), 6)
+    images = core.render(states)
+    reward = SemanticsReward(load_scorer(f"ensemble:{a},{b}"))  # a classifier: tau 1
+    mean = (softmax(load_scorer(a).logits(images)) + softmax(load_scorer(b).logits(images))) / 2
+    np.testing.assert_allclose(reward(None, images), -entropy(mean, normalize=True), rtol=1e-5, atol=1e-7)
+    # the entropy of the mean is at least the mean of the entropies (concavity): disagreement costs reward
+    each = [entropy(softmax(load_scorer(s).logits(images)), normalize=True) for s in (a, b)]
+    assert np.all(-reward(None, images) >= (each[0] + each[1]) / 2 - 1e-9)
+    # bound to the grid core the ensemble reads states, bit for bit what its renders give
+    reward.bind(core)
+    assert not reward.needs_images
+    assert np.array_equal(reward.evaluate(states, None)["reward"], reward.evaluate(states, images)["reward"])
+    check_scorer_fits(reward.scorer, core, "shapegrid")
+    with pytest.raises(ConfigError, match="trained on 'shapegrid' renders"):
+        check_scorer_fits(reward.scorer, make_core("tangram"), "tangram")
+
+
+def test_clip_members_average_at_their_own_temperature(tmp_path):
+    specs = [make_tiny_clip_dir(tmp_path / f"clip{s}", seed=s) for s in (0, 1)]
+    cats = ["a square", "a circle", "a cross"]
+    images = np.random.default_rng(0).integers(0, 256, (4, 64, 64, 3), dtype=np.uint8)
+    members = [load_scorer(s, categories=cats) for s in specs]
+    ens = load_scorer("ensemble:" + ",".join(specs), categories=cats)
+    mean = sum(softmax(m.logits(images)) for m in members) / 2  # logits = logit_scale * cosine
+    np.testing.assert_allclose(softmax(ens.logits(images)), mean, rtol=1e-4, atol=1e-6)
+    assert ens.state_logits(make_core("tangram")) is None  # CLIP members render
+
+
+def test_bad_ensembles_are_one_line(two_flatnets, tmp_path):
+    a, _ = two_flatnets
+    other = str(make_tiny_flatnet_export(tmp_path / "abc.safetensors", categories=("x", "y", "z")))
+    cases = [(f"ensemble:{a}", ConfigError, "two or more"),
+             (f"ensemble:{a},", ConfigError, "two or more"),
+             (f"ensemble:{a},ensemble:{a},{a}", ConfigError, "cannot be an ensemble"),
+             (f"ensemble:{a},{other}", FlatplayError, "share their categories"),
+             (f"ensemble:{a},{tmp_path / 'missing.safetensors'}", FlatplayError, "ensemble member .*does not exist"),
+             (f"ensemble:{a},builtin:nope", ConfigError, "ensemble member builtin:nope: .*no builtin model")]
+    for spec, error, message in cases:
+        with pytest.raises(error, match=message) as info:
+            load_scorer(spec)
+        assert "\n" not in str(info.value)
+    colour = make_core("shapegrid", color=True)  # the same classes, trained on other renders
+    meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 10}, list("0123456789"),
+                           normalization={"mean": [0.5], "std": [0.5]},
+                           render={"env": "shapegrid", "params": colour.params_dict()})
+    coloured = str(save_export(tmp_path / "colour.safetensors", build_flatnet("compact", 10, 28).state_dict(), meta))
+    with pytest.raises(FlatplayError, match="trained on the same renders"):
+        load_scorer(f"ensemble:{a},{coloured}")
