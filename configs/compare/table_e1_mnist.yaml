@@ -10,10 +10,7 @@
 # Run: flatplay compare --config configs/compare/table_e1_mnist.yaml --out runs/compare/table_e1_mnist
 env: {name: shapegrid, params: {}}   # the default grid the models were trained on (28 x 28, 8 px, inverted)
 models:
-  # Run so far (compute: one core of this machine's 2, beside other jobs; docs/table_e1.md): every row
-  # but Flatnet 8 and 10 (flatnet, R 10000, lambda 0.3 / 0.8), which did not fit the time.
-  # Uncomment a row and rerun scripts/table_e1_study.sh to train it (the script trains exactly the
-  # checkpoints listed here) and compare it.
+  # scripts/table_e1_study.sh trains exactly the checkpoints listed here (comment a row out to skip it).
   - {spec: runs/table_e1_mnist/flatnet_mnist_00/study/checkpoints/last.ckpt, label: "Flatnet 0 (lite): lambda 0.0, R 0", reward: {tau: 1.0}}  # flatnetlite
   - {spec: runs/table_e1_mnist/flatnet_mnist_01/study/checkpoints/last.ckpt, label: "Flatnet 1 (lite): lambda 0.2, R 0", reward: {tau: 1.0}}  # flatnetlite
   - {spec: runs/table_e1_mnist/flatnet_mnist_02/study/checkpoints/last.ckpt, label: "Flatnet 2: lambda 0.2, R 0", reward: {tau: 1.0}}  # flatnet
@@ -22,9 +19,9 @@ models:
   - {spec: runs/table_e1_mnist/flatnet_mnist_05/study/checkpoints/last.ckpt, label: "Flatnet 5: lambda 0.8, R 0", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_06/study/checkpoints/last.ckpt, label: "Flatnet 6/12: lambda 1.0, R 0", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_07/study/checkpoints/last.ckpt, label: "Flatnet 7: lambda 0.0, R 10000", reward: {tau: 1.0}}  # flatnet
-  # - {spec: runs/table_e1_mnist/flatnet_mnist_08/study/checkpoints/last.ckpt, label: "Flatnet 8: lambda 0.3, R 10000", reward: {tau: 1.0}}  # flatnet
+  - {spec: runs/table_e1_mnist/flatnet_mnist_08/study/checkpoints/last.ckpt, label: "Flatnet 8: lambda 0.3, R 10000", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_09/study/checkpoints/last.ckpt, label: "Flatnet 9: lambda 0.7, R 10000", reward: {tau: 1.0}}  # flatnet
-  # - {spec: runs/table_e1_mnist/flatnet_mnist_10/study/checkpoints/last.ckpt, label: "Flatnet 10: lambda 0.8, R 10000", reward: {tau: 1.0}}  # flatnet
+  - {spec: runs/table_e1_mnist/flatnet_mnist_10/study/checkpoints/last.ckpt, label: "Flatnet 10: lambda 0.8, R 10000", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_11/study/checkpoints/last.ckpt, label: "Flatnet 11: lambda 1.0, R 10000", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_13/study/checkpoints/last.ckpt, label: "Flatnet 13: lambda 0.0, R 22699", reward: {tau: 1.0}}  # flatnet
   - {spec: runs/table_e1_mnist/flatnet_mnist_15/study/checkpoints/last.ckpt, label: "Flatnet 15: lambda 0.0, R 0", reward: {tau: 1.0}}  # flatnet
