@@ -94,7 +94,8 @@ class SemanticsConfig(TermConfig):
     ``scorer`` and the loader options ``device`` (cpu, cuda, cuda:N), ``precision``, ``batch_size``
     (or ``auto``: chosen for the device) and ``compile`` (torch.compile) go to ``load_scorer``;
     ``categories``/``prefix``/``suffix`` and ``params`` (alpha_l, beta_i, tau, baseline, ...) go to
-    :class:`flatplay.rewards.SemanticsReward`.
+    :class:`flatplay.rewards.SemanticsReward`. An ``ensemble:SPEC,SPEC`` scorer is a classifier whose
+    logits are the log of its members' mean belief: give it ``params: {tau: 1.0}``.
     """
 
     scorer: Optional[str] = None
