@@ -90,3 +90,46 @@ def test_bad_ensembles_are_one_line(two_flatnets, tmp_path):
     coloured = str(save_export(tmp_path / "colour.safetensors", build_flatnet("compact", 10, 28).state_dict(), meta))
     with pytest.raises(FlatplayError, match="trained on the same renders"):
         load_scorer(f"ensemble:{a},{coloured}")
+
+
+def test_free_play_with_an_ensemble_reward_through_the_cli(tmp_path, capsys):
+    import json
+
+    import torch
+    import yaml
+
+    from flatplay.cli import main as flatplay_main
+
+    grid = {"width": 10, "height": 10, "n_pixels": 8, "size": 4, "step_x": 2, "step_y": 2}
+    core = make_core("shapegrid", **grid)
+    files = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 10}, list("0123456789"),
+                               normalization={"mean": [0.5], "std": [0.5]},
+                               render={"env": "shapegrid", "params": core.params_dict()})
+        files.append(str(save_export(tmp_path / f"m{seed}.safetensors", build_flatnet("compact", 10, 28).state_dict(),
+                                     meta)))
+    spec = "ensemble:" + ",".join(files)
+    cfg = {"env": {"name": "shapegrid", "params": grid},
+           "reward": {"semantics": {"weight": 1.0, "scorer": spec, "params": {"tau": 1.0}}},
+           "planner": {"horizon": 3, "n_trajectories": 12, "elites_size": 3, "n_inner_iterations": 2},
+           "run": {"max_steps": 2, "seed": 0, "judge": False}}
+    path = tmp_path / "cfg.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert flatplay_main(["plan", "--config", str(path), "--out", str(tmp_path / "run")]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["steps"] == 2 and summary["top_class"] in list("0123456789")
+    assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["reward"]["semantics"]["scorer"] == spec
+    # the final state's reward is minus the normalised entropy of the two members' mean belief
+    final = np.asarray([summary["final_state"]])
+    mean = sum(softmax(load_scorer(f).logits(core.render(final))) for f in files) / 2
+    assert summary["top_prob"] == pytest.approx(mean.max(), rel=1e-5)
+    # a member that does not fit the env is refused in one line, before a run folder exists
+    capsys.readouterr()
+    code = flatplay_main(["plan", "--config", str(path), "--out", str(tmp_path / "wide"),
+                          "--reward.semantics.scorer", f"ensemble:{files[0]},{files[1]}", "--env.params",
+                          json.dumps({**grid, "size": 5})])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "wide").exists()
