@@ -4,8 +4,9 @@ with the same :func:`~flatplay.scorers.kinds.register_kind` call a user's kind m
 ``flatnet`` (the entropy-regularized classifiers, :mod:`flatplay.scorers.flatnet`), ``openclip``
 (CLIP, :mod:`flatplay.scorers.openclip`) and ``ensemble`` (the mean belief of several scorers,
 ``ensemble:SPEC,SPEC``, :mod:`flatplay.scorers.ensemble`; specs only, no checkpoint files). The
-loader modules import torch / open_clip, so the rows point at small functions here that import them only when a scorer of that kind is loaded; the table
-itself imports none of them (the arrows point one way: loader -> table).
+loader modules import torch / open_clip, so the rows point at small functions here that import them
+only when a scorer of that kind is loaded; the table itself imports none of them (the arrows point
+one way: loader -> table).
 """
 
 from __future__ import annotations
