@@ -45,15 +45,17 @@ def make_tiny_clip_dir(path, image_size: int = 64, seed: int = 0) -> str:
     return f"openclip:local-dir:{path}"
 
 
-def make_tiny_flatnet_export(path, categories=tuple("0123456789"), arch: str = "compact", seed: int = 0) -> Path:
-    """Save a random ``arch`` flatnet for ``categories`` with metadata for the default ShapeGridWorld
-    (28 x 28 grid rendered at 224 px) to the ``.safetensors`` file ``path``; return the path."""
+def make_tiny_flatnet_export(path, categories=tuple("0123456789"), arch: str = "compact", seed: int = 0,
+                             env_params: dict | None = None, input_size: int | None = None) -> Path:
+    """Save a random ``arch`` flatnet for ``categories`` with metadata for ShapeGridWorld with
+    ``env_params`` (default: the default 28 x 28 grid rendered at 224 px) to the ``.safetensors`` file
+    ``path``; ``input_size`` defaults to the grid width. Returns the path."""
     from flatplay.envs import make_core
     from flatplay.scorers.checkpoint import save_export, scorer_metadata
     from flatplay.scorers.flatnet import build_flatnet
 
-    core = make_core("shapegrid")
-    input_size = int(core.params.width)
+    core = make_core("shapegrid", **(env_params or {}))
+    input_size = int(core.params.width) if input_size is None else int(input_size)
     torch.manual_seed(seed)
     net = build_flatnet(arch, len(categories), input_size)
     meta = scorer_metadata("flatnet", {"arch": arch, "input_size": input_size, "num_classes": len(categories)},

@@ -10,9 +10,7 @@ from flatplay.errors import ConfigError, FlatplayError
 from flatplay.rewards import SemanticsReward
 from flatplay.rewards.entropy import entropy, softmax
 from flatplay.scorers import load_scorer
-from flatplay.scorers.checkpoint import save_export, scorer_metadata
 from flatplay.scorers.fits import check_scorer_fits
-from flatplay.scorers.flatnet import build_flatnet
 from helpers_clip import make_tiny_clip_dir, make_tiny_flatnet_export
 
 
@@ -83,11 +81,8 @@ def test_bad_ensembles_are_one_line(two_flatnets, tmp_path):
         with pytest.raises(error, match=message) as info:
             load_scorer(spec)
         assert "\n" not in str(info.value)
-    colour = make_core("shapegrid", color=True)  # the same classes, trained on other renders
-    meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 10}, list("0123456789"),
-                           normalization={"mean": [0.5], "std": [0.5]},
-                           render={"env": "shapegrid", "params": colour.params_dict()})
-    coloured = str(save_export(tmp_path / "colour.safetensors", build_flatnet("compact", 10, 28).state_dict(), meta))
+    # the same classes, trained on other renders
+    coloured = str(make_tiny_flatnet_export(tmp_path / "colour.safetensors", env_params={"color": True}))
     with pytest.raises(FlatplayError, match="trained on the same renders"):
         load_scorer(f"ensemble:{a},{coloured}")
 
@@ -95,21 +90,14 @@ def test_bad_ensembles_are_one_line(two_flatnets, tmp_path):
 def test_free_play_with_an_ensemble_reward_through_the_cli(tmp_path, capsys):
     import json
 
-    import torch
     import yaml
 
     from flatplay.cli import main as flatplay_main
 
     grid = {"width": 10, "height": 10, "n_pixels": 8, "size": 4, "step_x": 2, "step_y": 2}
     core = make_core("shapegrid", **grid)
-    files = []
-    for seed in (0, 1):
-        torch.manual_seed(seed)
-        meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": 28, "num_classes": 10}, list("0123456789"),
-                               normalization={"mean": [0.5], "std": [0.5]},
-                               render={"env": "shapegrid", "params": core.params_dict()})
-        files.append(str(save_export(tmp_path / f"m{seed}.safetensors", build_flatnet("compact", 10, 28).state_dict(),
-                                     meta)))
+    files = [str(make_tiny_flatnet_export(tmp_path / f"m{seed}.safetensors", seed=seed, env_params=grid,
+                                          input_size=28)) for seed in (0, 1)]
     spec = "ensemble:" + ",".join(files)
     cfg = {"env": {"name": "shapegrid", "params": grid},
            "reward": {"semantics": {"weight": 1.0, "scorer": spec, "params": {"tau": 1.0}}},

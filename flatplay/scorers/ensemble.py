@@ -61,18 +61,17 @@ class EnsembleScorer:
     def __init__(self, members: list[Any], specs: list[str]):
         check(len(members) == len(specs) >= 2, "ensemble: needs two or more members")
         first = [str(c) for c in members[0].categories]
-        for spec, m in zip(specs[1:], members[1:]):
+        metas = [getattr(m, "meta", None) or {} for m in members]
+        for spec, m, meta in zip(specs[1:], members[1:], metas[1:]):
             theirs = [str(c) for c in m.categories]
             check(theirs == first, f"scorer: ensemble members must share their categories in order: {specs[0]} has "
                                    f"{first}, {spec} has {theirs}")
-        renders = [(getattr(m, "meta", None) or {}).get("render") for m in members]
-        for spec, render in zip(specs[1:], renders[1:]):
-            check(render == renders[0], f"scorer: ensemble members must be trained on the same renders: {specs[0]} "
-                                        f"has render spec {renders[0]}, {spec} has {render}")
+            check(meta.get("render") == metas[0].get("render"),
+                  f"scorer: ensemble members must be trained on the same renders: {specs[0]} has render spec "
+                  f"{metas[0].get('render')}, {spec} has {meta.get('render')}")
         self.members, self.specs = list(members), list(specs)
         self.categories = first
         self.input_size = tuple(members[0].input_size)
-        metas = [getattr(m, "meta", None) or {} for m in members]
         shared = {k: v for k, v in metas[0].items()
                   if k not in _PER_MEMBER and all(k in o and o[k] == v for o in metas[1:])}
         self.meta: dict[str, Any] = {**shared, "kind": "ensemble", "categories": first, "members": list(specs)}
