@@ -74,6 +74,28 @@ def _soft(part: list[torch.Tensor], width: int) -> list[torch.Tensor]:
     return [x, soft, labelled]
 
 
+def read_negatives(path: str, core: Any) -> np.ndarray:
+    """``states [N, D]`` of one ``negatives`` file (``.npz`` with a ``states`` array, e.g. from
+    ``scripts/mine_states.py`` or ``flatplay judge --false-positives``), checked against ``core``'s
+    env (one-line errors)."""
+    file = Path(path)
+    check(file.is_file(), f"negatives: {path} does not exist")
+    try:
+        arrays = load_npz(file, ())
+    except FlatplayError as e:
+        raise ConfigError(f"negatives: {e}") from None
+    check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {sorted(arrays)})")
+    check(np.issubdtype(arrays["states"].dtype, np.number),
+          f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
+    states = arrays["states"].astype(np.float64)
+    env = str(arrays["env"]) if "env" in arrays else None
+    check(env in (None, "", core.name), f"negatives: {path} holds {env} states, not {core.name}")
+    check(states.ndim == 2 and states.shape[1] == core.state_dim and len(states) > 0,
+          f"negatives: {path} holds states of shape {list(states.shape)}, not [N > 0, {core.state_dim}]")
+    check(bool(np.isfinite(states).all()), f"negatives: {path} holds non-finite values")
+    return states
+
+
 class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
     """Digits (or glyphs) on the ShapeGridWorld grid for flatnet (Appendix E, Table E.1).
 
@@ -97,6 +119,9 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             ``w * onehot + (1 - w) * uniform`` with ``w = (1 - f) ** scramble_power``; trained
             like the random images (cross-entropy to the target, no entropy term).
         scramble_power: exponent of the one-hot weight (1 = linear; larger = sharper fall-off).
+        negatives: ``.npz`` files of ShapeGridWorld states (``states [N, D]``), each drawn once and
+            given a uniform target like the random arrangements: hard negatives, e.g. the states
+            free play with an earlier model reached (``scripts/mine_states.py``: no judge involved).
         input_size: side of the network input (images are resized with ``to_flatnet_tensor``).
         batch_size: 128 in the thesis (Appendix E).
     """
@@ -105,7 +130,8 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
                  val_fraction: float = 0.2, val_random: int = 1000, threshold_ratio: float = 0.0,
                  skeletonize: bool = False, glyphs_per_class: int = 50, input_size: int = 28,
                  batch_size: int = 128, num_workers: int = 0, seed: int = 0, scrambled_size: int = 0,
-                 scramble_power: float = 1.0, download: bool = False, train_first: int | None = None):
+                 scramble_power: float = 1.0, download: bool = False, train_first: int | None = None,
+                 negatives: list[str] | None = None):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(train_first is None or train_first >= 1, f"train_first must be >= 1 or null, got {train_first}")
@@ -117,6 +143,7 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
         self.save_hyperparameters()
         self.core = make_core("shapegrid", **(env_params or {}))
+        self._negative_states = [read_negatives(path, self.core) for path in (negatives or [])]
         if source.startswith("mnist:") and not download:
             try:
                 mnist_folder(source[6:], "train")
@@ -186,6 +213,9 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             tr, va = split_indices(n, h.val_fraction, h.seed)
             train_lab, val_lab = self._labelled("train", tr), self._labelled("train", va)
         parts = [train_lab] + ([self._random(h.random_size, h.seed + 1)] if h.random_size else [])
+        if self._negative_states:
+            states = np.concatenate(self._negative_states)
+            parts.append(_batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None))
         if h.scrambled_size:
             parts = [_soft(p, self.num_classes) for p in parts] + [self._scrambled("train", tr, h.scrambled_size, h.seed + 3)]
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
@@ -335,7 +365,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
               f"'none', got {labelled!r}")
         self.crop = check_crop(crop, "data.crop")
         self.core = make_core(env, **(env_params or {}))
-        self._negative_states = [self._read_negatives(path) for path in (negatives or [])]
+        self._negative_states = [read_negatives(path, self.core) for path in (negatives or [])]
         check(not grid or env == "shapegrid", f"labelled={labelled!r} is drawn on ShapeGridWorld: set env='shapegrid'")
         check(labelled != "figures" or env == "tangram", "labelled='figures' is drawn in Tangram: set env='tangram'")
         self.save_hyperparameters()
@@ -615,25 +645,6 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
                     f"{self.categories}")
         images = np.concatenate([self._resize(im) for im in render_in_chunks(self.core, np.asarray(states)[keep])])
         return images, np.array([index[names[k]] for k in keep], dtype=np.int64)
-
-    def _read_negatives(self, path: str) -> np.ndarray:
-        """``states [N, D]`` of one ``negatives`` file, checked against the env (one-line errors)."""
-        file = Path(path)
-        check(file.is_file(), f"negatives: {path} does not exist")
-        try:
-            arrays = load_npz(file, ())
-        except FlatplayError as e:
-            raise ConfigError(f"negatives: {e}") from None
-        check("states" in arrays, f"negatives: {path} has no 'states' array (keys: {sorted(arrays)})")
-        check(np.issubdtype(arrays["states"].dtype, np.number),
-              f"negatives: {path}: 'states' holds {arrays['states'].dtype}, not numbers")
-        states = arrays["states"].astype(np.float64)
-        env = str(arrays["env"]) if "env" in arrays else None
-        check(env in (None, "", self.core.name), f"negatives: {path} holds {env} states, not {self.core.name}")
-        check(states.ndim == 2 and states.shape[1] == self.core.state_dim and len(states) > 0,
-              f"negatives: {path} holds states of shape {list(states.shape)}, not [N > 0, {self.core.state_dim}]")
-        check(bool(np.isfinite(states).all()), f"negatives: {path} holds non-finite values")
-        return states
 
     def _negatives(self) -> list[torch.Tensor]:
         states = np.concatenate(self._negative_states)
