@@ -93,3 +93,15 @@ def test_digits_negatives_of_another_env_are_one_line(tmp_path):
     np.savez(tmp_path / "neg.npz", states=np.zeros((3, 30)), env=np.array("tangram"))
     with pytest.raises(ConfigError, match="holds tangram states, not shapegrid"):
         DigitsGridDataModule(negatives=[str(tmp_path / "neg.npz")])
+
+
+def test_a_checkpoint_records_negatives_only_when_given():
+    """LATER_DEFAULTS: an argument added after builtin:digits was shipped (negatives) is left out of
+    the train config while it holds its default, so models trained without it keep their bytes."""
+    from train.flatnet_module import LATER_DEFAULTS, _without_later_defaults
+
+    assert LATER_DEFAULTS["data"] == {"negatives": None}
+    plain = {"model": {"kappa": 0.4, "members": 1}, "data": {"random_size": 3, "negatives": None}, "trainer": {}}
+    assert _without_later_defaults(plain) == {"model": {"kappa": 0.4}, "data": {"random_size": 3}, "trainer": {}}
+    mined = {"model": {"members": 3}, "data": {"negatives": ["a.npz"]}}
+    assert _without_later_defaults(mined) == {"model": {"members": 3}, "data": {"negatives": ["a.npz"]}}

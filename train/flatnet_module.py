@@ -108,7 +108,7 @@ class FlatnetModule(L.LightningModule):
                         **({"members": int(self.hparams.members)} if self.hparams.members > 1 else {})},
             meta.get("categories", [str(i) for i in range(self.hparams.num_classes)]),
             render=meta.get("render"), normalization=meta.get("normalization", {"mean": [0.5], "std": [0.5]}),
-            train_config=_without_single_members(train_config(self)))
+            train_config=_without_later_defaults(train_config(self)))
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["flatplay"] = self.scorer_metadata()
@@ -131,11 +131,17 @@ def training_context(trainer: L.Trainer) -> dict[str, Any]:
     return context
 
 
-def _without_single_members(config: dict[str, Any]) -> dict[str, Any]:
-    """``config`` without ``model.members`` when it is 1: a single network's metadata stays what it
-    was before ensembles existed, so the shipped builtin:digits rebuilds byte for byte."""
-    if config.get("model", {}).get("members") == 1:
-        config["model"] = {k: v for k, v in config["model"].items() if k != "members"}
+#: Init arguments added after a shipped flatnet was trained, with their defaults: a checkpoint's
+#: train config leaves them out while they have that value, so the metadata of a model trained without
+#: them stays what it was, and the shipped builtin:digits rebuilds byte for byte.
+LATER_DEFAULTS = {"model": {"members": 1}, "data": {"negatives": None}}
+
+
+def _without_later_defaults(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` without the :data:`LATER_DEFAULTS` entries that hold their default."""
+    for part, defaults in LATER_DEFAULTS.items():
+        if part in config:
+            config[part] = {k: v for k, v in config[part].items() if k not in defaults or v != defaults[k]}
     return config
 
 
