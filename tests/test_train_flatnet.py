@@ -73,7 +73,7 @@ def test_checkpoint_round_trip_through_load_scorer(tiny_mnist, tmp_path):
     np.testing.assert_allclose(load_scorer(str(out)).logits(images), expected, rtol=1e-5, atol=1e-5)
 
 
-def test_train_and_export_commands(tiny_mnist, tmp_path, capsys):
+def test_train_and_export_commands(tiny_mnist, tmp_path, capsys, monkeypatch):
     """`flatplay train` (LightningCLI, "fit" implied) writes a loadable checkpoint; `flatplay export`
     converts it; bad input is one line, exit 2."""
     from flatplay.cli import main
@@ -88,6 +88,15 @@ def test_train_and_export_commands(tiny_mnist, tmp_path, capsys):
     assert (tmp_path / "lightning_logs/version_0/metrics.csv").is_file()
     assert main(["export", str(last), str(tmp_path / "x.safetensors")]) == 0
     assert load_scorer(str(tmp_path / "x.safetensors")).meta["kind"] == "flatnet"
+    # validate without a logger (as make_builtin.sh does) writes nothing into the current folder
+    here = tmp_path / "cwd"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    assert main(["train", "validate", "--model", "train.FlatnetModule", "--data", "train.DigitsGridDataModule",
+                 f"--data.source=mnist:{tiny_mnist}", "--data.val_random=10", "--trainer.logger=false",
+                 "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
+                 f"--ckpt_path={last}"]) == 0
+    assert list(here.iterdir()) == []
     assert main(["export", str(tmp_path / "missing.ckpt"), str(tmp_path / "y.safetensors")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(["train", "--model", "train.FlatnetModule", "--data", "train.DigitsGridDataModule",

@@ -77,6 +77,20 @@ class StartupOutput:
         self.release(show=not isinstance(value, (FlatplayError, ArgumentError)))
 
 
+def _fit_only_save_config():
+    """Lightning's SaveConfigCallback for ``fit`` alone: a training run directory keeps its
+    config.yaml, but ``flatplay train validate`` (often with ``--trainer.logger false``, whose log
+    directory is the current one) leaves no stray config.yaml behind."""
+    from lightning.pytorch.cli import SaveConfigCallback
+
+    class FitOnlySaveConfig(SaveConfigCallback):
+        def setup(self, trainer, pl_module, stage: str) -> None:
+            if stage == "fit":
+                super().setup(trainer, pl_module, stage)
+
+    return FitOnlySaveConfig
+
+
 class TrainCLI(LightningCLI):
     """LightningCLI with flatplay's defaults (see the module docstring)."""
 
@@ -298,7 +312,8 @@ def make_cli(argv: list[str], run: bool = True, startup: StartupOutput | None = 
     # exit_on_error=False (every parser): a parse error is raised, and run() reports it as one line
     quiet = {"exit_on_error": False}
     return TrainCLI(subclass_mode_model=True, subclass_mode_data=True, args=argv, run=run, startup=startup,
-                    trainer_defaults=defaults, save_config_kwargs={"overwrite": True},
+                    trainer_defaults=defaults, save_config_callback=_fit_only_save_config(),
+                    save_config_kwargs={"overwrite": True},
                     parser_kwargs={"prog": "flatplay train", **quiet, **{name: quiet for name in SUBCOMMANDS}})
 
 
