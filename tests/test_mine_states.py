@@ -100,7 +100,13 @@ def test_a_checkpoint_records_negatives_only_when_given():
     the train config while it holds its default, so models trained without it keep their bytes."""
     from train.flatnet_module import LATER_DEFAULTS, _without_later_defaults
 
-    assert LATER_DEFAULTS["data"] == {"negatives": None}
+    import inspect
+
+    from train import DigitsGridDataModule, FlatnetModule
+
+    for part, cls in (("model", FlatnetModule), ("data", DigitsGridDataModule)):  # the real defaults
+        params = inspect.signature(cls.__init__).parameters
+        assert {k: params[k].default for k in LATER_DEFAULTS[part]} == LATER_DEFAULTS[part]
     plain = {"model": {"kappa": 0.4, "members": 1}, "data": {"random_size": 3, "negatives": None}, "trainer": {}}
     assert _without_later_defaults(plain) == {"model": {"kappa": 0.4}, "data": {"random_size": 3}, "trainer": {}}
     mined = {"model": {"members": 3}, "data": {"negatives": ["a.npz"]}}

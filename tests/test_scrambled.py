@@ -76,3 +76,54 @@ def test_datamodule_adds_scrambled_digits_with_soft_targets(tmp_path):
     plain = DigitsGridDataModule(source=f"mnist:{tmp_path}", random_size=6, val_random=4)
     plain.setup("fit")
     assert plain._tensors["train"][1].dtype == torch.long  # scrambled_size 0: unchanged
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_stray_cells_land_far_from_the_digit_and_the_rest_stay(k):
+    from flatplay.data.scrambled import stray_cells
+
+    cells = _digit()  # a horizontal stroke x 3..12 at y 5
+    out, moved = stray_cells(cells, np.array([k]), 28, 28, 4.0, np.random.default_rng(k))
+    assert int(moved.sum()) == k
+    keep = ~moved[0, :10]
+    assert (out[0, :10][keep] == cells[0, :10][keep]).all() and (out[0, 10:] == -1).all()
+    stroke = cells[0, :10]
+    for c in out[0][moved[0]]:  # at least 4 cells (Euclidean) from every cell of the original digit
+        assert np.sqrt(((stroke - c) ** 2).sum(-1)).min() >= 4.0
+    assert ((out[0, :10] >= 0) & (out[0, :10] < 28)).all() and len({tuple(c) for c in out[0, :10]}) == 10
+
+
+def test_stray_cells_fall_back_to_any_free_cell_on_a_full_grid():
+    from flatplay.data.scrambled import stray_cells
+
+    xs, ys = np.meshgrid(np.arange(4), np.arange(4))
+    cells = np.stack([xs.ravel(), ys.ravel()], -1)[None, :12]  # 12 of 16 cells of a 4 x 4 grid lit
+    out, moved = stray_cells(cells, np.array([2]), 4, 4, 4.0, np.random.default_rng(0))
+    assert int(moved.sum()) == 2 and len({tuple(c) for c in out[0]}) == 12  # no cell is 4 away: any free one
+
+
+def test_stray_digits_targets_weigh_one_stray_of_twenty_at_0_95_to_the_power():
+    from flatplay.data.scrambled import stray_digits
+
+    cells = _digit(m=20, n=20)
+    cells[0, 10:] = np.stack([np.arange(10) + 3, np.full(10, 6)], axis=-1)  # a 10 x 2 bar: 20 cells
+    out, _, targets, frac = stray_digits(cells, np.array([4]), 60, 10, 28, 28, seed=1, power=12.0, max_strays=3)
+    assert set(np.round(frac * 20).astype(int).tolist()) == {1, 2, 3}
+    one = frac == 0.05
+    assert np.allclose(targets[one, 4], 0.95 ** 12 + (1 - 0.95 ** 12) / 10)  # 0.54 + 0.046
+    assert np.allclose(targets.sum(1), 1.0) and (out >= 0).all()
+
+
+def test_datamodule_adds_stray_digits_after_the_scrambled_ones(tmp_path):
+    from helpers_data import write_tiny_mnist
+    from train import DigitsGridDataModule
+
+    write_tiny_mnist(tmp_path, n=40)
+    dm = DigitsGridDataModule(source=f"mnist:{tmp_path}", random_size=6, scrambled_size=8, stray_size=5,
+                              val_random=4)
+    dm.setup("fit")
+    x, target, labelled = dm._tensors["train"]
+    assert x.shape[0] == 32 + 6 + 8 + 5 and torch.allclose(target.sum(1), torch.ones(51))
+    assert int(labelled.sum()) == 32 and (target[46:].max(1).values < 0.95).all()  # every stray copy is softened
+    with pytest.raises(Exception, match="stray_size must be >= 0"):
+        DigitsGridDataModule(stray_size=-1)

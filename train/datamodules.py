@@ -30,7 +30,7 @@ from torch.utils.data import DataLoader, TensorDataset
 from flatplay.data.arrangements import render_in_chunks
 from flatplay.data.grid import grid_dataset, render_grid, source_categories
 from flatplay.data.mnist import ensure_mnist, has_split, mnist_folder
-from flatplay.data.scrambled import scrambled_digits
+from flatplay.data.scrambled import scrambled_digits, stray_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
@@ -122,6 +122,10 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         negatives: ``.npz`` files of ShapeGridWorld states (``states [N, D]``), each drawn once and
             given a uniform target like the random arrangements: hard negatives, e.g. the states
             free play with an earlier model reached (``scripts/mine_states.py``: no judge involved).
+        stray_size: training digits with ``k ~ U{1..stray_max}`` cells moved at least
+            ``stray_min_dist`` cells away from the digit (stray dots), soft targets like the scrambled
+            digits with ``w = (1 - k / m) ** stray_power`` (:func:`flatplay.data.scrambled.stray_digits`):
+            a digit with a dot far from its strokes is much less of a digit.
         input_size: side of the network input (images are resized with ``to_flatnet_tensor``).
         batch_size: 128 in the thesis (Appendix E).
     """
@@ -131,13 +135,17 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
                  skeletonize: bool = False, glyphs_per_class: int = 50, input_size: int = 28,
                  batch_size: int = 128, num_workers: int = 0, seed: int = 0, scrambled_size: int = 0,
                  scramble_power: float = 1.0, download: bool = False, train_first: int | None = None,
-                 negatives: list[str] | None = None):
+                 negatives: list[str] | None = None, stray_size: int = 0, stray_max: int = 3,
+                 stray_power: float = 12.0, stray_min_dist: float = 4.0):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(train_first is None or train_first >= 1, f"train_first must be >= 1 or null, got {train_first}")
         check(not download or source.startswith("mnist:"), "download: true needs source 'mnist:PATH'")
         check(scrambled_size >= 0, f"scrambled_size must be >= 0, got {scrambled_size}")
         check(scramble_power > 0, f"scramble_power must be > 0, got {scramble_power}")
+        check(stray_size >= 0 and stray_max >= 1 and stray_power > 0 and stray_min_dist >= 1,
+              f"stray_size must be >= 0, stray_max >= 1, stray_power > 0 and stray_min_dist >= 1, got "
+              f"{stray_size}, {stray_max}, {stray_power}, {stray_min_dist}")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
         check(batch_size >= 1, f"batch_size must be >= 1, got {batch_size}")
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
@@ -199,6 +207,18 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, cells, values)])
         return [x, torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
 
+    def _strays(self, split: str, indices: np.ndarray | None, n: int, seed: int) -> list[torch.Tensor]:
+        """``[x, soft target [n, C], labelled False]``: training digits with stray dots."""
+        h = self.hparams
+        ds = self._grid(split)
+        idx = np.arange(len(ds)) if indices is None else indices
+        p = self.core.params
+        cells, values, targets, _ = stray_digits(ds.cells[idx], ds.labels[idx], n, self.num_classes, int(p.width),
+                                                 int(p.height), seed, h.stray_power, h.stray_max, h.stray_min_dist,
+                                                 ds.values[idx])
+        x = torch.cat([self.to_input(im) for im in render_grid(self.core, cells, values)])
+        return [x, torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
+
     def setup(self, stage: str | None = None) -> None:
         if self._tensors:
             return
@@ -216,8 +236,12 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         if self._negative_states:
             states = np.concatenate(self._negative_states)
             parts.append(_batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None))
-        if h.scrambled_size:
-            parts = [_soft(p, self.num_classes) for p in parts] + [self._scrambled("train", tr, h.scrambled_size, h.seed + 3)]
+        if h.scrambled_size or h.stray_size:
+            parts = [_soft(p, self.num_classes) for p in parts]
+            if h.scrambled_size:
+                parts.append(self._scrambled("train", tr, h.scrambled_size, h.seed + 3))
+            if h.stray_size:
+                parts.append(self._strays("train", tr, h.stray_size, h.seed + 4))
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
 
     def train_dataloader(self):

@@ -134,7 +134,9 @@ def training_context(trainer: L.Trainer) -> dict[str, Any]:
 #: Init arguments added after a shipped flatnet was trained, with their defaults: a checkpoint's
 #: train config leaves them out while they have that value, so the metadata of a model trained without
 #: them stays what it was, and the shipped builtin:digits rebuilds byte for byte.
-LATER_DEFAULTS = {"model": {"members": 1}, "data": {"negatives": None}}
+LATER_DEFAULTS = {"model": {"members": 1},
+                  "data": {"negatives": None, "stray_size": 0, "stray_max": 3, "stray_power": 12.0,
+                           "stray_min_dist": 4.0}}
 
 
 def _without_later_defaults(config: dict[str, Any]) -> dict[str, Any]:

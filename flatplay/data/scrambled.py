@@ -62,3 +62,47 @@ def scrambled_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes:
     realised = moved.sum(1) / present
     vals = None if values is None else np.asarray(values)[pick]
     return out, vals, scrambled_targets(labels[pick], realised, num_classes, power), realised
+
+
+def stray_cells(cells: np.ndarray, counts: np.ndarray, width: int, height: int, min_dist: float,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Move ``counts[i]`` of row ``i``'s present cells to free cells at least ``min_dist`` cells
+    (Euclidean) from every cell of the digit: stray dots away from the strokes. Where no such cell
+    is free, any free cell. Returns ``(cells [N, n, 2], moved bool [N, n])`` like
+    :func:`scramble_cells`."""
+    cells = np.asarray(cells, dtype=np.int64)
+    out = cells.copy()
+    moved = np.zeros(cells.shape[:2], dtype=bool)
+    grid = np.stack(np.meshgrid(np.arange(width), np.arange(height)), -1).reshape(-1, 2)  # id y * w + x
+    for i in range(len(cells)):
+        present = np.flatnonzero((cells[i] >= 0).all(-1))
+        k = min(int(counts[i]), len(present))
+        if k == 0:
+            continue
+        d2 = ((grid[:, None, :] - cells[i, present][None]) ** 2).sum(-1).min(1)
+        occupied = np.zeros(width * height, dtype=bool)
+        occupied[cells[i, present, 1] * width + cells[i, present, 0]] = True
+        far = np.flatnonzero(d2 >= min_dist ** 2)
+        pool = far if len(far) >= k else np.flatnonzero(~occupied)
+        which = rng.choice(present, size=k, replace=False)
+        ids = rng.choice(pool, size=k, replace=False)
+        out[i, which] = np.stack([ids % width, ids // width], axis=-1)
+        moved[i, which] = True
+    return out, moved
+
+
+def stray_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes: int, width: int, height: int,
+                 seed: int = 0, power: float = 12.0, max_strays: int = 3, min_dist: float = 4.0,
+                 values: np.ndarray | None = None):
+    """``n`` copies of randomly chosen rows with ``k ~ U{1..max_strays}`` cells moved far from the
+    digit (:func:`stray_cells`), soft targets as :func:`scrambled_targets` with the moved fraction and
+    ``power`` (12: one stray of 20 cells keeps weight 0.54, two 0.28, three 0.14). Returns
+    ``(cells, values or None, targets, fractions)``."""
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(len(cells), size=n)
+    counts = rng.integers(1, max_strays + 1, size=n)
+    out, moved = stray_cells(cells[pick], counts, width, height, min_dist, rng)
+    present = np.maximum((cells[pick] >= 0).all(-1).sum(1), 1)
+    realised = moved.sum(1) / present
+    vals = None if values is None else np.asarray(values)[pick]
+    return out, vals, scrambled_targets(labels[pick], realised, num_classes, power), realised
