@@ -98,11 +98,10 @@ def test_digits_negatives_of_another_env_are_one_line(tmp_path):
 def test_a_checkpoint_records_negatives_only_when_given():
     """LATER_DEFAULTS: an argument added after builtin:digits was shipped (negatives) is left out of
     the train config while it holds its default, so models trained without it keep their bytes."""
-    from train.flatnet_module import LATER_DEFAULTS, _without_later_defaults
-
     import inspect
 
     from train import DigitsGridDataModule, FlatnetModule
+    from train.flatnet_module import LATER_DEFAULTS, _without_later_defaults
 
     for part, cls in (("model", FlatnetModule), ("data", DigitsGridDataModule)):  # the real defaults
         params = inspect.signature(cls.__init__).parameters

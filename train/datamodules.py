@@ -195,29 +195,17 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         states = self.core.reset(np.random.default_rng(seed), n)
         return _batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None)
 
-    def _scrambled(self, split: str, indices: np.ndarray | None, n: int, seed: int) -> list[torch.Tensor]:
-        """``[x, soft target [n, C], labelled False]``: scrambled copies of the training digits."""
-        h = self.hparams
+    def _soft_digits(self, split: str, indices: np.ndarray | None, make, **options) -> list[torch.Tensor]:
+        """``[x, soft target [n, C], labelled False]``: copies of the training digits with cells moved,
+        ``make`` (:func:`flatplay.data.scrambled.scrambled_digits` or ``stray_digits``) called with
+        ``options`` (``n``, ``seed``, ...)."""
         ds = self._grid(split)
         idx = np.arange(len(ds)) if indices is None else indices
         p = self.core.params
-        cells, values, targets, _ = scrambled_digits(ds.cells[idx], ds.labels[idx], n, self.num_classes,
-                                                     int(p.width), int(p.height), seed, h.scramble_power,
-                                                     ds.values[idx])
+        cells, values, targets, _ = make(ds.cells[idx], ds.labels[idx], num_classes=self.num_classes,
+                                         width=int(p.width), height=int(p.height), values=ds.values[idx], **options)
         x = torch.cat([self.to_input(im) for im in render_grid(self.core, cells, values)])
-        return [x, torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
-
-    def _strays(self, split: str, indices: np.ndarray | None, n: int, seed: int) -> list[torch.Tensor]:
-        """``[x, soft target [n, C], labelled False]``: training digits with stray dots."""
-        h = self.hparams
-        ds = self._grid(split)
-        idx = np.arange(len(ds)) if indices is None else indices
-        p = self.core.params
-        cells, values, targets, _ = stray_digits(ds.cells[idx], ds.labels[idx], n, self.num_classes, int(p.width),
-                                                 int(p.height), seed, h.stray_power, h.stray_max, h.stray_min_dist,
-                                                 ds.values[idx])
-        x = torch.cat([self.to_input(im) for im in render_grid(self.core, cells, values)])
-        return [x, torch.from_numpy(targets), torch.zeros(n, dtype=torch.bool)]
+        return [x, torch.from_numpy(targets), torch.zeros(len(x), dtype=torch.bool)]
 
     def setup(self, stage: str | None = None) -> None:
         if self._tensors:
@@ -239,9 +227,12 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         if h.scrambled_size or h.stray_size:
             parts = [_soft(p, self.num_classes) for p in parts]
             if h.scrambled_size:
-                parts.append(self._scrambled("train", tr, h.scrambled_size, h.seed + 3))
+                parts.append(self._soft_digits("train", tr, scrambled_digits, n=h.scrambled_size, seed=h.seed + 3,
+                                               power=h.scramble_power))
             if h.stray_size:
-                parts.append(self._strays("train", tr, h.stray_size, h.seed + 4))
+                parts.append(self._soft_digits("train", tr, stray_digits, n=h.stray_size, seed=h.seed + 4,
+                                               power=h.stray_power, max_strays=h.stray_max,
+                                               min_dist=h.stray_min_dist))
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
 
     def train_dataloader(self):

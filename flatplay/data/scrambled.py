@@ -14,6 +14,34 @@ from __future__ import annotations
 import numpy as np
 
 
+def _move_cells(cells: np.ndarray, counts, width: int, height: int, rng: np.random.Generator,
+                min_dist: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Move ``counts(m_i)`` of row ``i``'s ``m_i`` present cells to distinct random free cells (with
+    ``min_dist``: free cells at least that far (Euclidean, in cells) from every cell of the row,
+    or any free cell where too few are). Returns ``(cells [N, n, 2], moved bool [N, n])``."""
+    cells = np.asarray(cells, dtype=np.int64)
+    out = cells.copy()
+    moved = np.zeros(cells.shape[:2], dtype=bool)
+    grid = None if min_dist is None else np.stack(np.meshgrid(np.arange(width), np.arange(height)), -1).reshape(-1, 2)
+    for i in range(len(cells)):
+        present = np.flatnonzero((cells[i] >= 0).all(-1))
+        k = counts(i, len(present))
+        if k == 0:
+            continue
+        occupied = np.zeros(width * height, dtype=bool)
+        occupied[cells[i, present, 1] * width + cells[i, present, 0]] = True
+        pool = np.flatnonzero(~occupied)
+        if grid is not None:  # cell id y * width + x, as ``occupied``
+            d2 = ((grid[pool][:, None, :] - cells[i, present][None]) ** 2).sum(-1).min(1)
+            far = pool[d2 >= min_dist ** 2]
+            pool = far if len(far) >= k else pool
+        which = rng.choice(present, size=k, replace=False)
+        ids = rng.choice(pool, size=k, replace=False)
+        out[i, which] = np.stack([ids % width, ids // width], axis=-1)
+        moved[i, which] = True
+    return out, moved
+
+
 def scramble_cells(cells: np.ndarray, fractions: np.ndarray, width: int, height: int,
                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Move ``round(f * m)`` of each row's ``m`` present cells to distinct random free cells.
@@ -22,22 +50,7 @@ def scramble_cells(cells: np.ndarray, fractions: np.ndarray, width: int, height:
     ``(scrambled cells [N, n, 2], moved bool [N, n])``; the realised fraction is
     ``moved.sum(1) / m`` (use it for the target). Absent slots stay absent.
     """
-    cells = np.asarray(cells, dtype=np.int64)
-    out = cells.copy()
-    moved = np.zeros(cells.shape[:2], dtype=bool)
-    for i in range(len(cells)):
-        present = np.flatnonzero((cells[i] >= 0).all(-1))
-        k = int(round(float(fractions[i]) * len(present)))
-        if k == 0:
-            continue
-        occupied = np.zeros(width * height, dtype=bool)
-        occupied[cells[i, present, 1] * width + cells[i, present, 0]] = True
-        free = np.flatnonzero(~occupied)
-        which = rng.choice(present, size=k, replace=False)
-        ids = rng.choice(free, size=k, replace=False)
-        out[i, which] = np.stack([ids % width, ids // width], axis=-1)
-        moved[i, which] = True
-    return out, moved
+    return _move_cells(cells, lambda i, m: int(round(float(fractions[i]) * m)), width, height, rng)
 
 
 def scrambled_targets(labels: np.ndarray, fractions: np.ndarray, num_classes: int,
@@ -58,6 +71,12 @@ def scrambled_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes:
     pick = rng.integers(len(cells), size=n)
     f = rng.uniform(0.0, 1.0, size=n)
     out, moved = scramble_cells(cells[pick], f, width, height, rng)
+    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power)
+
+
+def _soft_copies(cells, labels, values, pick, out, moved, num_classes: int, power: float):
+    """``(cells, values or None, targets, fractions)`` of the copies ``pick`` after their cells were
+    moved (``out``, ``moved``): the realised fraction moved / present, targets by it and ``power``."""
     present = np.maximum((cells[pick] >= 0).all(-1).sum(1), 1)
     realised = moved.sum(1) / present
     vals = None if values is None else np.asarray(values)[pick]
@@ -70,25 +89,7 @@ def stray_cells(cells: np.ndarray, counts: np.ndarray, width: int, height: int, 
     (Euclidean) from every cell of the digit: stray dots away from the strokes. Where no such cell
     is free, any free cell. Returns ``(cells [N, n, 2], moved bool [N, n])`` like
     :func:`scramble_cells`."""
-    cells = np.asarray(cells, dtype=np.int64)
-    out = cells.copy()
-    moved = np.zeros(cells.shape[:2], dtype=bool)
-    grid = np.stack(np.meshgrid(np.arange(width), np.arange(height)), -1).reshape(-1, 2)  # id y * w + x
-    for i in range(len(cells)):
-        present = np.flatnonzero((cells[i] >= 0).all(-1))
-        k = min(int(counts[i]), len(present))
-        if k == 0:
-            continue
-        d2 = ((grid[:, None, :] - cells[i, present][None]) ** 2).sum(-1).min(1)
-        occupied = np.zeros(width * height, dtype=bool)
-        occupied[cells[i, present, 1] * width + cells[i, present, 0]] = True
-        far = np.flatnonzero(d2 >= min_dist ** 2)
-        pool = far if len(far) >= k else np.flatnonzero(~occupied)
-        which = rng.choice(present, size=k, replace=False)
-        ids = rng.choice(pool, size=k, replace=False)
-        out[i, which] = np.stack([ids % width, ids // width], axis=-1)
-        moved[i, which] = True
-    return out, moved
+    return _move_cells(cells, lambda i, m: min(int(counts[i]), m), width, height, rng, min_dist)
 
 
 def stray_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes: int, width: int, height: int,
@@ -102,7 +103,4 @@ def stray_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes: int
     pick = rng.integers(len(cells), size=n)
     counts = rng.integers(1, max_strays + 1, size=n)
     out, moved = stray_cells(cells[pick], counts, width, height, min_dist, rng)
-    present = np.maximum((cells[pick] >= 0).all(-1).sum(1), 1)
-    realised = moved.sum(1) / present
-    vals = None if values is None else np.asarray(values)[pick]
-    return out, vals, scrambled_targets(labels[pick], realised, num_classes, power), realised
+    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power)
