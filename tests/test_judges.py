@@ -2,6 +2,7 @@
 the calibration they ship with, post hoc judging of run directories and ``flatplay judge``."""
 
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -102,19 +103,19 @@ def test_silhouette_refuses_coarse_rotation_steps():
 def test_shapegrid_held_out_digits_recognized_at_the_validated_rate(shapegrid):
     """Both handwriting styles, held out from the templates and registered to the grid: samples of
     scikit-learn's held-out digits and of the bundled held-out MNIST test images are recognized at
-    the rates calibration validated on all of them (0.916 of 359, 0.754 of 1000)."""
+    the rates calibration validated on all of them (0.914 of 359, 0.765 of 1000)."""
     from flatplay.judges.shapegrid import mnist_judge_data, registered_states
 
     core, j = shapegrid
     assert j.calibration["stored"] and j.key()["templates"] == "digits+mnist"
     by_set = j.calibration["true_by_set"]
     states, labels = core.true_creations(np.random.default_rng(0), 120, "heldout")
-    assert j.judge(states).recognizes(labels).mean() >= by_set["digits"]["recognized"] - 0.05  # sample: 0.933
+    assert j.judge(states).recognizes(labels).mean() >= by_set["digits"]["recognized"] - 0.05  # sample: 0.908
     data = mnist_judge_data()
     pick = np.arange(0, 1000, 5)  # 200 of the 1000
     mnist = registered_states(core, data["validation_images"][pick], np.random.default_rng(0))
     hits = j.judge(mnist).recognizes([str(int(v)) for v in data["validation_labels"][pick]])
-    assert hits.mean() >= by_set["mnist"]["recognized"] - 0.05  # sample: see the assertion message
+    assert hits.mean() >= by_set["mnist"]["recognized"] - 0.05  # sample: 0.755
     assert j.calibration["random"]["recognized"] <= 0.01
 
 
@@ -135,13 +136,17 @@ def test_shapegrid_judge_shares_no_data_with_the_digits_models():
     train on MNIST's training files only (t10k is their held-out set), so no reward model trains on
     the judge's data. Rebuilt from ../shared/data/mnist the bundled file is the same."""
     from flatplay.data.splits import split_indices
-    from flatplay.judges.shapegrid import mnist_judge_data
+    from flatplay.judges.shapegrid import make_mnist_templates, mnist_judge_data
     from flatplay.scorers import load_scorer
 
     data = mnist_judge_data()
     part, held = split_indices(10000, 0.2, 0)
     assert set(data["template_index"]) <= set(part) and set(data["validation_index"]) <= set(held)
     assert np.bincount(data["template_labels"], minlength=10).tolist() == [200] * 10
+    # both writer populations of t10k (its first 5,000 images are NIST SD-3, the last 5,000 SD-1) are
+    # in the templates and in the validation images, about half each (drawn at random, not by index)
+    for key in ("template_index", "validation_index"):
+        assert 0.4 < np.mean(data[key] >= 5000) < 0.6, key
     for config in ("digits_builtin.yaml", "digits_unregularized.yaml"):
         init = yaml.safe_load((ROOT / "configs" / "train" / config).read_text())["data"]["init_args"]
         assert init["source"].startswith("mnist:"), config
@@ -154,12 +159,18 @@ def test_shapegrid_judge_shares_no_data_with_the_digits_models():
         images, labels = load_mnist(shared, "test")
         np.testing.assert_array_equal(images[data["template_index"]], data["template_images"])
         np.testing.assert_array_equal(labels[data["validation_index"]], data["validation_labels"])
+        with tempfile.TemporaryDirectory() as tmp:
+            rebuilt = make_mnist_templates(str(shared), Path(tmp) / "templates.npz")
+        for key, value in rebuilt.items():
+            np.testing.assert_array_equal(value, data[key], err_msg=key)
 
 
 def test_shapegrid_random_arrangements_are_not_recognized(shapegrid):
     core, j = shapegrid
-    v = j.judge(core.reset(np.random.default_rng(11), 200))
-    assert v.recognized.mean() <= 0.01  # calibration: 0 of 1000
+    v = j.judge(core.reset(np.random.default_rng(11), 400))
+    # calibrated to recognize at most 1 % of 1000 resets (seed 0); a new sample varies by binomial noise
+    # (6 of these 400), so the bound is 2.5 %: a judge that passes random dots more often fails it
+    assert v.recognized.mean() <= 0.025
     assert set(v.category) <= set(j.categories)
 
 

@@ -5,8 +5,9 @@ Templates (``templates="digits+mnist"``, the shipped judge): two handwriting sty
 data any shipped reward model trains on (builtin:digits and its unregularized twin train on MNIST's
 *training* images since issue 21):
 
-* 200 images per digit of the MNIST *test* set (t10k), from the part of
-  ``split_indices(10000, 0.2, 0)`` that the judge does not validate on, bundled in
+* 200 images per digit of the MNIST *test* set (t10k), drawn at random (both of t10k's writer
+  populations) from the part of ``split_indices(10000, 0.2, 0)`` that the judge does not validate on,
+  bundled in
   ``flatplay/judges/mnist_templates.npz`` (so the judge needs no MNIST folder;
   :func:`make_mnist_templates` rebuilds it from ../shared/data/mnist);
 * the 1,438 images of the training split of scikit-learn's bundled digits
@@ -16,7 +17,7 @@ Each template image is resized to 32 x 32 and thresholded at half intensity: a s
 registered to the grid, so the judge shares neither weights nor loss with a reward model, nor its
 data path (no grid registration, no farthest-point thinning, no random arrangements). It is
 validated on both held-out sets, registered to the grid: 1,000 MNIST test images of the other part
-of that split (bundled too) and the 359 held-out scikit-learn digits. One style alone does not read
+of that split (drawn at random too, bundled) and the 359 held-out scikit-learn digits. One style alone does not read
 the other (measured, docs/recognizability.md): scikit-learn templates alone recognize about half of
 the registered MNIST digits, MNIST templates alone under half of scikit-learn's. ``"digits:train"``
 (the judge before issue 21), ``"mnist"`` and ``"glyphs"`` (digits from matplotlib's fonts) are
@@ -129,18 +130,27 @@ MNIST_VALIDATION = 1000  # held-out MNIST test images the judge is validated on
 
 
 def make_mnist_templates(folder: str, path: Path = MNIST_TEMPLATES, per_digit: int = MNIST_PER_DIGIT,
-                         n_validation: int = MNIST_VALIDATION) -> dict[str, np.ndarray]:
+                         n_validation: int = MNIST_VALIDATION, seed: int = 0) -> dict[str, np.ndarray]:
     """Write the judge's MNIST file from an MNIST folder (``../shared/data/mnist``): of the test set
-    (t10k) split by ``split_indices(10000, 0.2, 0)``, the first ``per_digit`` images of each digit
-    in the larger part (``templates``) and the first ``n_validation`` of the smaller part
-    (``validation``: held out from the templates), with their labels and t10k indices."""
+    (t10k) split by ``split_indices(10000, 0.2, 0)``, ``per_digit`` images of each digit from the
+    larger part (``templates``) and ``n_validation`` images of the smaller part (``validation``: held
+    out from the templates), each drawn in a random order (``default_rng(seed)``), with their labels
+    and t10k indices (stored sorted).
+
+    Drawn at random, not the first ones by index: t10k's first 5,000 images were written by other
+    people (NIST's SD-3, Census Bureau staff) than its last 5,000 (SD-1, students), and the first are
+    the cleaner ones (LeCun et al.'s MNIST page). Taking the lowest indices, as this function did until
+    21 December, drew every template and every validation image from the first half: a judge of one
+    writer population, validated on that population only."""
     from flatplay.atomic import write_npz
     from flatplay.data.mnist import load_mnist
 
     images, labels = load_mnist(folder, "test")
     part, held = split_indices(len(images), 0.2, 0)
+    rng = np.random.default_rng(seed)
+    part, held = rng.permutation(part), rng.permutation(held)
     pick = np.sort(np.concatenate([part[labels[part] == c][:per_digit] for c in range(len(DIGIT_CATEGORIES))]))
-    val = held[:n_validation]
+    val = np.sort(held[:n_validation])
     arrays = {"template_images": images[pick], "template_labels": labels[pick].astype(np.uint8),
               "template_index": pick.astype(np.int32), "validation_images": images[val],
               "validation_labels": labels[val].astype(np.uint8), "validation_index": val.astype(np.int32)}
