@@ -87,6 +87,51 @@ def test_digits_negatives_are_drawn_once_each_with_a_uniform_target(tmp_path):
     torch.testing.assert_close(target[38:45], torch.full((7, soft.num_classes), 0.1))
 
 
+def test_digits_negatives_labelled_by_a_teacher_get_its_belief(tmp_path):
+    """negatives_target = a reward-model spec: each negative's soft target is that model's softmax
+    belief on the state (here an ensemble of the shipped model with itself, whose mean belief is the
+    model's own), the rows sum to 1 and the rows are trained without the entropy term."""
+    from helpers_data import write_tiny_mnist
+    from flatplay.scorers import load_scorer
+    from train import DigitsGridDataModule
+
+    write_tiny_mnist(tmp_path, n=40)
+    states = make_core_states(5, 7)
+    np.savez(tmp_path / "neg.npz", states=states, env=np.array("shapegrid"))
+    dm = DigitsGridDataModule(source=f"mnist:{tmp_path}", random_size=6, val_random=4,
+                              negatives=[str(tmp_path / "neg.npz")],
+                              negatives_target="ensemble:builtin:digits,builtin:digits")
+    dm.setup("fit")
+    x, target, labelled = dm._tensors["train"]
+    assert target.shape == (32 + 6 + 7, dm.num_classes) and int((~labelled).sum()) == 6 + 7
+    scorer = load_scorer("builtin:digits")
+    z = torch.as_tensor(scorer.state_logits(dm.core)(states), dtype=torch.float64)
+    torch.testing.assert_close(target[38:], torch.softmax(z, -1).float(), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(target.sum(-1), torch.ones(len(target)))
+    torch.testing.assert_close(target[32:38], torch.full((6, dm.num_classes), 0.1))  # random: uniform
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"negatives_target": "builtin:digits"}, "give data.negatives too"),
+    ({"negatives_target": "builtin:nope", "negatives": ["N"]}, "negatives_target: "),
+    ({"negatives_target": "builtin:tangram", "negatives": ["N"]}, "has categories"),
+    ({"negatives_target": "", "negatives": ["N"]}, "negatives_target must be"),
+])
+def test_bad_negatives_targets_are_one_line(tmp_path, options, message):
+    from train import DigitsGridDataModule
+
+    np.savez(tmp_path / "neg.npz", states=make_core_states(1, 2), env=np.array("shapegrid"))
+    options = {k: ([str(tmp_path / "neg.npz")] if k == "negatives" else v) for k, v in options.items()}
+    with pytest.raises(ConfigError, match=message):
+        DigitsGridDataModule(**options)
+
+
+def make_core_states(seed, n):
+    from flatplay.envs import make_core
+
+    return make_core("shapegrid").reset(np.random.default_rng(seed), n)
+
+
 def test_digits_negatives_of_another_env_are_one_line(tmp_path):
     from train import DigitsGridDataModule
 

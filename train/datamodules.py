@@ -122,6 +122,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         negatives: ``.npz`` files of ShapeGridWorld states (``states [N, D]``), each drawn once and
             given a uniform target like the random arrangements: hard negatives, e.g. the states
             free play with an earlier model reached (``scripts/mine_states.py``: no judge involved).
+        negatives_target: ``"uniform"`` (default) or a reward-model spec (``load_scorer``: a file,
+            ``builtin:NAME``, ``ensemble:A,B,C``) whose belief, its softmax at temperature 1, becomes each
+            negative's soft target (trained like the scrambled digits): the states an earlier model's
+            free play reached, labelled by what a less easily fooled model (an ensemble) believes of
+            them, not "no digit" for all, real digits among them included.
         stray_size: training digits with ``k ~ U{1..stray_max}`` cells moved at least
             ``stray_min_dist`` cells away from the digit (stray dots), soft targets like the scrambled
             digits with ``w = (1 - k / m) ** stray_power`` (:func:`flatplay.data.scrambled.stray_digits`):
@@ -136,7 +141,7 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
                  batch_size: int = 128, num_workers: int = 0, seed: int = 0, scrambled_size: int = 0,
                  scramble_power: float = 1.0, download: bool = False, train_first: int | None = None,
                  negatives: list[str] | None = None, stray_size: int = 0, stray_max: int = 3,
-                 stray_power: float = 12.0, stray_min_dist: float = 4.0):
+                 stray_power: float = 12.0, stray_min_dist: float = 4.0, negatives_target: str = "uniform"):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(train_first is None or train_first >= 1, f"train_first must be >= 1 or null, got {train_first}")
@@ -149,6 +154,10 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
         check(batch_size >= 1, f"batch_size must be >= 1, got {batch_size}")
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
+        check(isinstance(negatives_target, str) and negatives_target.strip(),
+              f"negatives_target must be 'uniform' or a reward-model spec, got {negatives_target!r}")
+        check(negatives_target == "uniform" or negatives,
+              "negatives_target other than 'uniform' labels the negatives: give data.negatives too")
         self.save_hyperparameters()
         self.core = make_core("shapegrid", **(env_params or {}))
         self._negative_states = [read_negatives(path, self.core) for path in (negatives or [])]
@@ -158,6 +167,7 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             except FlatplayError as e:
                 raise FlatplayError(f"source: {e}") from None
         self.categories = source_categories(source)
+        self._teacher = None if negatives_target == "uniform" else self._load_teacher(negatives_target)
         self._tensors: dict[str, list[torch.Tensor]] = {}
         self._grids: dict = {}  # registered datasets of this module (grid_dataset's cache)
 
@@ -195,6 +205,31 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         states = self.core.reset(np.random.default_rng(seed), n)
         return _batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None)
 
+    def _load_teacher(self, spec: str):
+        """The reward model whose belief labels the negatives (one-line errors; same categories)."""
+        from flatplay.scorers import load_scorer
+
+        try:
+            teacher = load_scorer(spec)
+        except FlatplayError as e:
+            raise ConfigError(f"negatives_target: {e}") from None
+        check(list(teacher.categories) == list(self.categories),
+              f"negatives_target: {spec} has categories {list(teacher.categories)}, the data {list(self.categories)}")
+        return teacher
+
+    def _negatives(self) -> list[torch.Tensor]:
+        """The negative states as one part: uniform targets (index -1), or with a teacher its softmax
+        belief as soft targets (``[x, [n, C], labelled False]``)."""
+        states = np.concatenate(self._negative_states)
+        x = torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)])
+        if self._teacher is None:
+            return _batch(x, None)
+        logits = self._teacher.state_logits(self.core) if hasattr(self._teacher, "state_logits") else None
+        z = logits(states) if logits is not None else np.concatenate(
+            [self._teacher.logits(im) for im in render_in_chunks(self.core, states)])
+        return [x, torch.softmax(torch.as_tensor(np.asarray(z), dtype=torch.float64), -1).float(),
+                torch.zeros(len(x), dtype=torch.bool)]
+
     def _soft_digits(self, split: str, indices: np.ndarray | None, make, **options) -> list[torch.Tensor]:
         """``[x, soft target [n, C], labelled False]``: copies of the training digits with cells moved,
         ``make`` (:func:`flatplay.data.scrambled.scrambled_digits` or ``stray_digits``) called with
@@ -221,11 +256,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             tr, va = split_indices(n, h.val_fraction, h.seed)
             train_lab, val_lab = self._labelled("train", tr), self._labelled("train", va)
         parts = [train_lab] + ([self._random(h.random_size, h.seed + 1)] if h.random_size else [])
-        if self._negative_states:
-            states = np.concatenate(self._negative_states)
-            parts.append(_batch(torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)]), None))
-        if h.scrambled_size or h.stray_size:
-            parts = [_soft(p, self.num_classes) for p in parts]
+        negatives = [self._negatives()] if self._negative_states else []
+        if self._teacher is None:
+            parts, negatives = parts + negatives, []
+        if h.scrambled_size or h.stray_size or negatives:
+            parts = [_soft(p, self.num_classes) for p in parts] + negatives
             if h.scrambled_size:
                 parts.append(self._soft_digits("train", tr, scrambled_digits, n=h.scrambled_size, seed=h.seed + 3,
                                                power=h.scramble_power))

@@ -136,7 +136,7 @@ def training_context(trainer: L.Trainer) -> dict[str, Any]:
 #: them stays what it was, and the shipped builtin:digits rebuilds byte for byte.
 LATER_DEFAULTS = {"model": {"members": 1},
                   "data": {"negatives": None, "stray_size": 0, "stray_max": 3, "stray_power": 12.0,
-                           "stray_min_dist": 4.0}}
+                           "stray_min_dist": 4.0, "negatives_target": "uniform"}}
 
 
 def _without_later_defaults(config: dict[str, Any]) -> dict[str, Any]:
