@@ -5,7 +5,7 @@
 Free play is judged by whether the judge recognizes the reward model's top class in the final
 creation (docs/recognizability.md). This script asks the same of MNIST test digits registered to the
 default ShapeGridWorld grid (A.1.1) as the training digits are: the t10k images that the judge uses
-neither as templates nor to validate (7,000; ``flatplay.judges.shapegrid.mnist_judge_data``), which no
+neither as templates nor to validate (3,000; ``flatplay.judges.shapegrid.mnist_judge_data``), which no
 shipped digits model trains on either. The rates are what a planner that built real handwriting, no
 better and no worse, would score: **agreed** (the judge recognizes the model's top class), **fooled**
 (top prob >= 0.9 and not agreed), both overall and among the digits the model is at least 0.5 / 0.9

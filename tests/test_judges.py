@@ -103,19 +103,19 @@ def test_silhouette_refuses_coarse_rotation_steps():
 def test_shapegrid_held_out_digits_recognized_at_the_validated_rate(shapegrid):
     """Both handwriting styles, held out from the templates and registered to the grid: samples of
     scikit-learn's held-out digits and of the bundled held-out MNIST test images are recognized at
-    the rates calibration validated on all of them (0.914 of 359, 0.765 of 1000)."""
+    the rates calibration validated on all of them (0.908 of 359, 0.824 of 1000)."""
     from flatplay.judges.shapegrid import mnist_judge_data, registered_states
 
     core, j = shapegrid
     assert j.calibration["stored"] and j.key()["templates"] == "digits+mnist"
     by_set = j.calibration["true_by_set"]
     states, labels = core.true_creations(np.random.default_rng(0), 120, "heldout")
-    assert j.judge(states).recognizes(labels).mean() >= by_set["digits"]["recognized"] - 0.05  # sample: 0.908
+    assert j.judge(states).recognizes(labels).mean() >= by_set["digits"]["recognized"] - 0.05  # sample: 0.917
     data = mnist_judge_data()
     pick = np.arange(0, 1000, 5)  # 200 of the 1000
     mnist = registered_states(core, data["validation_images"][pick], np.random.default_rng(0))
     hits = j.judge(mnist).recognizes([str(int(v)) for v in data["validation_labels"][pick]])
-    assert hits.mean() >= by_set["mnist"]["recognized"] - 0.05  # sample: 0.755
+    assert hits.mean() >= by_set["mnist"]["recognized"] - 0.05  # sample: 0.820
     assert j.calibration["random"]["recognized"] <= 0.01
 
 
@@ -142,7 +142,7 @@ def test_shapegrid_judge_shares_no_data_with_the_digits_models():
     data = mnist_judge_data()
     part, held = split_indices(10000, 0.2, 0)
     assert set(data["template_index"]) <= set(part) and set(data["validation_index"]) <= set(held)
-    assert np.bincount(data["template_labels"], minlength=10).tolist() == [200] * 10
+    assert np.bincount(data["template_labels"], minlength=10).tolist() == [600] * 10
     # both writer populations of t10k (its first 5,000 images are NIST SD-3, the last 5,000 SD-1) are
     # in the templates and in the validation images, about half each (drawn at random, not by index)
     for key in ("template_index", "validation_index"):
@@ -169,7 +169,7 @@ def test_shapegrid_random_arrangements_are_not_recognized(shapegrid):
     core, j = shapegrid
     v = j.judge(core.reset(np.random.default_rng(11), 400))
     # calibrated to recognize at most 1 % of 1000 resets (seed 0); a new sample varies by binomial noise
-    # (6 of these 400), so the bound is 2.5 %: a judge that passes random dots more often fails it
+    # (5 of these 400), so the bound is 2.5 %: a judge that passes random dots more often fails it
     assert v.recognized.mean() <= 0.025
     assert set(v.category) <= set(j.categories)
 

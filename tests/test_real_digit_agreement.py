@@ -62,7 +62,7 @@ def test_the_test_digits_used_are_those_the_judge_never_saw():
 
     _, labels, index = _script().unused_test_digits(str(MNIST))
     data = mnist_judge_data()
-    assert len(index) == 7000 == len(labels)
+    assert len(index) == 3000 == len(labels)
     assert not set(index) & (set(data["template_index"]) | set(data["validation_index"]))
 
 

@@ -125,7 +125,7 @@ def with_strays(core: Any, states: np.ndarray, k: int, rng: np.random.Generator)
 TEMPLATE_SOURCES = ("digits+mnist", "digits:train", "mnist", "glyphs")
 GLYPHS_PER_DIGIT = 150
 MNIST_TEMPLATES = Path(__file__).parent / "mnist_templates.npz"
-MNIST_PER_DIGIT = 200   # templates per digit from the MNIST test set
+MNIST_PER_DIGIT = 600   # templates per digit from the MNIST test set
 MNIST_VALIDATION = 1000  # held-out MNIST test images the judge is validated on
 
 
