@@ -14,10 +14,11 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 
 class FlatplayError(Exception):
@@ -104,6 +105,16 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise ConfigError(f"{message} (see {self.prog} --help)")
+
+
+def script_main(prog: str, body: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
+    """Run a script's ``body(argv)``; bad input (a :class:`FlatplayError`) is one line on stderr,
+    ``PROG: error: <message>``, and exit status 2 (the scripts' ``main``)."""
+    try:
+        return body(argv)
+    except FlatplayError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
 
 
 # lines of jsonargparse's parse errors that say nothing about the mistake itself

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from flatplay import atomic, runs  # noqa: E402
-from flatplay.errors import FlatplayError, OneLineArgumentParser, check  # noqa: E402
+from flatplay.errors import OneLineArgumentParser, check, script_main  # noqa: E402
 
 
 def mine_states(run_dirs: list[str], start: int = 40, every: int = 5) -> dict[str, np.ndarray]:
@@ -59,11 +59,7 @@ def _main(argv: list[str] | None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Bad input (a missing or unfinished run, runs of two envs, a bad --out) is one line and exit 2."""
-    try:
-        return _main(argv)
-    except FlatplayError as e:
-        print(f"mine_states.py: error: {e}", file=sys.stderr)
-        return 2
+    return script_main("mine_states.py", _main, argv)
 
 
 if __name__ == "__main__":

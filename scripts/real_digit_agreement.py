@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from flatplay.errors import FlatplayError, OneLineArgumentParser, check  # noqa: E402
+from flatplay.errors import OneLineArgumentParser, check, script_main  # noqa: E402
 
 BINS = (0.0, 0.5, 0.9)
 
@@ -106,11 +106,7 @@ def _main(argv: list[str] | None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Bad input (a missing MNIST folder, an unknown scorer) is one line and exit 2."""
-    try:
-        return _main(argv)
-    except FlatplayError as e:
-        print(f"real_digit_agreement.py: error: {e}", file=sys.stderr)
-        return 2
+    return script_main("real_digit_agreement.py", _main, argv)
 
 
 if __name__ == "__main__":
