@@ -87,7 +87,7 @@ def test_section35_configs_parse_and_every_setting_resolves(name):
                 node = node[part]
             assert node == v, (s.id, key)
     # the setting the page calls "the demo" is the shipped demo's reward exactly
-    demo = {"section35_rair_shapegrid": ("lambda", "0.5", "demo.yaml"), "section35_temperature": ("tau", "0.01", "demo_tangram.yaml"),
+    demo = {"section35_rair_shapegrid": ("lambda", "1", "demo.yaml"), "section35_temperature": ("tau", "0.01", "demo_tangram.yaml"),
             "section35_categories": ("categories", "11", "demo_tangram.yaml")}.get(name)
     if demo:
         axis, label, base = demo

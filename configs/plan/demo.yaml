@@ -9,8 +9,11 @@
 # R 3000): RaIR weight 1.0 let one seed collapse into RaIR-only lines at p 0.11; with a constant
 # 0.5 seed 4 did the same (its random start is so flat that RaIR's larger differences swamped the
 # semantic ones). iCEM ranks costs, so semantics alone, however flat, still orders the samples:
-# RaIR is off for the first 30 steps and ramps to 0.5 by step 60 (Section 3.5.2: semantics first,
-# then regularity).
+# RaIR is off for the first 30 steps and ramps to 1.0 by step 60 (Section 3.5.2: semantics first,
+# then regularity; lambda = 1 is the thesis's weight). Until 21 December the ramp ended at 0.5; over
+# 40 seeds (0-39) the ramp to 1.0 made the judge recognize the model's digit in 18 runs against 9
+# (paired exact test p = 0.012; on the 30 seeds 10-39, never screened, 12 against 6), at the same cost
+# (docs/recognizability.md, "The ShapeGridWorld demo").
 env:
   name: shapegrid
   params: {}
@@ -22,8 +25,8 @@ reward:
       tau: 1.0
       normalize: true
   regularity:
-    weight: 0.5        # a little RaIR keeps the digit neat (Section 3.5.2), from step 30 on
-    schedule: {kind: linear, start: 0.0, end: 0.5, ramp_start: 30, ramp_end: 60}
+    weight: 1.0        # RaIR keeps the digit neat (Section 3.5.2), from step 30 on
+    schedule: {kind: linear, start: 0.0, end: 1.0, ramp_start: 30, ramp_end: 60}
     params:
       precision: 1
       normalize: true

@@ -1,8 +1,8 @@
 # Section 3.5.2 "Effect of RaIR" on ShapeGridWorld (Figs. 3.28-3.29): semantics entropy with
 # builtin:digits + lambda * RaIR, lambda in {0, 0.5, 1, 2}, 10 seeds each. The shipped demo
 # (configs/plan/demo.yaml) ramps RaIR in from step 30 to 60 (semantics first, then regularity); the
-# sweep keeps that schedule and varies where it ends, so lambda 0.5 is exactly `flatplay demo` and
-# lambda 0 is semantics alone. The thesis: neater "with fewer random pixels", no more expressive;
+# sweep keeps that schedule and varies where it ends, so lambda 1 is exactly `flatplay demo` (since
+# 21 December; lambda 0.5 was the demo before, when these runs were made) and lambda 0 is semantics alone. The thesis: neater "with fewer random pixels", no more expressive;
 # measured here as stray pixels (flatplay ShapeGridCore.stray_cells) and agreement.
 #   flatplay sweep --config configs/sweep/section35_rair_shapegrid.yaml --workers 2 --out runs/sweep/section35_rair_shapegrid
 # (scripts/section35_study.sh; add --executor ray [--address auto] to run it on a Ray cluster)
