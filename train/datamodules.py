@@ -257,7 +257,8 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             train_lab, val_lab = self._labelled("train", tr), self._labelled("train", va)
         parts = [train_lab] + ([self._random(h.random_size, h.seed + 1)] if h.random_size else [])
         negatives = [self._negatives()] if self._negative_states else []
-        if self._teacher is None:
+        self._teacher = None  # its belief is in the targets now; the module holds no model past setup
+        if h.negatives_target == "uniform":
             parts, negatives = parts + negatives, []
         if h.scrambled_size or h.stray_size or negatives:
             parts = [_soft(p, self.num_classes) for p in parts] + negatives
