@@ -60,7 +60,7 @@ def judge_for(core: Any) -> Judge | None:
     Its threshold comes from the stored calibration (``flatplay/judges/calibration.json``) of the
     judge's configuration; a configuration nobody stored (another grid size, a subset of pieces) is
     calibrated now, in memory, the same way without the robustness checks (ShapeGridWorld: about
-    10 s; Tangram: a few; ``judge.calibration["stored"]`` says which).
+    30 s with its 7,438 templates; Tangram: a few; ``judge.calibration["stored"]`` says which).
     Judges are cached per env and parameters.
     """
     if core.name not in JUDGES:
