@@ -5,7 +5,7 @@ Templates (``templates="digits+mnist"``, the shipped judge): two handwriting sty
 data any shipped reward model trains on (builtin:digits and its unregularized twin train on MNIST's
 *training* images since issue 21):
 
-* 200 images per digit of the MNIST *test* set (t10k), drawn at random (both of t10k's writer
+* 600 images per digit of the MNIST *test* set (t10k), drawn at random (both of t10k's writer
   populations) from the part of ``split_indices(10000, 0.2, 0)`` that the judge does not validate on,
   bundled in
   ``flatplay/judges/mnist_templates.npz`` (so the judge needs no MNIST folder;
