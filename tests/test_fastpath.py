@@ -78,6 +78,31 @@ def test_grid_flatnet_scores_states_exactly_as_their_renders(tiny_flatnet, batch
         assert fast(states[:0]).shape == (0, 10)
 
 
+def test_states_logits_reads_states_where_it_can_and_renders_in_chunks_where_not():
+    """flatplay.scorers.base.states_logits: the flatnet's state path (bit for bit its renders'
+    logits); a scorer without one (a wrapper hiding it) is given the renders, chunk by chunk."""
+    from flatplay.scorers.base import state_reader, states_logits
+
+    scorer, core = load_scorer("builtin:digits"), make_core("shapegrid")
+    states = core.reset(np.random.default_rng(2), 11)
+    want = scorer.logits(core.render(states))
+    assert state_reader(scorer, core) is not None
+    assert _same_bits(states_logits(scorer, core, states), want)
+
+    class RendersOnly:
+        categories, calls = scorer.categories, []
+
+        def logits(self, images):
+            self.calls.append(len(images))
+            return scorer.logits(images)
+
+    plain = RendersOnly()
+    assert state_reader(plain, core) is None
+    # batches of 4 instead of 11: the same numbers to float tolerance (a conv's sums depend on the batch)
+    np.testing.assert_allclose(states_logits(plain, core, states, chunk=4), want, rtol=1e-5, atol=1e-6)
+    assert plain.calls == [4, 4, 3]
+
+
 def _flatnet_export(path, input_size, core):
     torch.manual_seed(0)
     meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": input_size, "num_classes": 3},

@@ -39,6 +39,7 @@ from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, 
                               nudged_figures, piece_area_fractions, place_figure)
 from flatplay.images import read_image
 from flatplay.npz import load_npz
+from flatplay.scorers.base import states_logits
 from flatplay.scorers.preprocess import check_crop, content_crop, to_clip_tensor, to_flatnet_tensor
 from train.resume import SeededShuffle
 
@@ -224,10 +225,8 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         x = torch.cat([self.to_input(im) for im in render_in_chunks(self.core, states)])
         if self._teacher is None:
             return _batch(x, None)
-        logits = self._teacher.state_logits(self.core) if hasattr(self._teacher, "state_logits") else None
-        z = logits(states) if logits is not None else np.concatenate(
-            [self._teacher.logits(im) for im in render_in_chunks(self.core, states)])
-        return [x, torch.softmax(torch.as_tensor(np.asarray(z), dtype=torch.float64), -1).float(),
+        z = states_logits(self._teacher, self.core, states)
+        return [x, torch.softmax(torch.as_tensor(z, dtype=torch.float64), -1).float(),
                 torch.zeros(len(x), dtype=torch.bool)]
 
     def _soft_digits(self, split: str, indices: np.ndarray | None, make, **options) -> list[torch.Tensor]:

@@ -64,6 +64,7 @@ import numpy as np
 from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.images import read_image
 from flatplay.rewards.entropy import entropy, log_softmax
+from flatplay.scorers.base import state_reader
 
 DEFAULT_BASELINE = "A white canvas"  # Table C.1
 CLIP_TAU = 0.01  # Section 3.4.3: CLIP's logit scale 100
@@ -293,8 +294,7 @@ class SemanticsReward:
         self._dedupe_images = core is None
         if core is None or self.embedding or self.image_operation is not None:
             return
-        make = getattr(self.scorer, "state_logits", None)
-        self._state_logits = make(core) if callable(make) else None
+        self._state_logits = state_reader(self.scorer, core)
 
     @property
     def chunk_size(self) -> int | None:

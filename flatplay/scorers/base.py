@@ -10,7 +10,7 @@ training config. Scorers are made by :func:`flatplay.scorers.load_scorer` only.
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -37,3 +37,21 @@ class EmbeddingScorer(Scorer, Protocol):
     def embed_texts(self, texts: list[str]) -> np.ndarray:
         """Prompts -> unit-norm ``float32 [T, E]`` (cached per prompt)."""
         ...
+
+
+def state_reader(scorer: Any, core: Any) -> Callable[[np.ndarray], np.ndarray] | None:
+    """``scorer.state_logits(core)`` (``states [N, D] -> logits``, equal to ``logits(core.render(states))``
+    but drawing nothing) where the scorer offers it for ``core``, else None (score renders)."""
+    make = getattr(scorer, "state_logits", None)
+    return make(core) if callable(make) else None
+
+
+def states_logits(scorer: Any, core: Any, states: np.ndarray, chunk: int = 512) -> np.ndarray:
+    """``float32 [N, C]`` logits of ``states`` of ``core``: through :func:`state_reader` where the
+    scorer reads states, else of the renders, ``chunk`` states at a time."""
+    states = np.asarray(states, dtype=np.float64)
+    read = state_reader(scorer, core)
+    if read is not None:
+        return np.asarray(read(states))
+    return np.concatenate([np.asarray(scorer.logits(core.render(states[i:i + chunk])))
+                           for i in range(0, len(states), chunk)])

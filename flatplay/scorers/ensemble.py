@@ -30,6 +30,7 @@ import numpy as np
 
 from flatplay.errors import ConfigError, FlatplayError, check
 from flatplay.rewards.entropy import log_softmax
+from flatplay.scorers.base import state_reader
 
 MAX_MEMBERS = 64
 _PER_MEMBER = ("architecture", "train_config", "kind", "members")  # never taken as shared metadata
@@ -86,8 +87,7 @@ class EnsembleScorer:
         """``states -> logits`` for ``core`` when every member reads states (else None: render)."""
         readers = []
         for m in self.members:
-            make = getattr(m, "state_logits", None)
-            reader = make(core) if callable(make) else None
+            reader = state_reader(m, core)
             if reader is None:
                 return None
             readers.append(reader)
