@@ -79,22 +79,26 @@ def _main(argv: list[str] | None) -> int:
     from flatplay.judges import judge_for
     from flatplay.judges.shapegrid import registered_states
     from flatplay.scorers import load_scorer
+    from flatplay.scorers.base import states_logits
 
+    check(0.0 <= args.fooled_prob <= 1.0, f"--fooled-prob must lie in [0, 1], got {args.fooled_prob}")
+    core = make_core("shapegrid")
+    judge = judge_for(core)
+    scorers = [(spec, load_scorer(spec)) for spec in args.models]  # bad specs fail before any work
+    for spec, scorer in scorers:
+        check([str(c) for c in scorer.categories] == list(judge.categories),
+              f"{spec}: its categories {list(scorer.categories)} are not the digits {list(judge.categories)}")
     images, labels, _ = unused_test_digits(args.mnist)
     if args.n:
         images, labels = images[:args.n], labels[:args.n]
-    core = make_core("shapegrid")
     states = registered_states(core, images, np.random.default_rng(0))
-    verdicts = judge_for(core).judge(states)
+    verdicts = judge.judge(states)
     names = np.array([str(int(v)) for v in labels])
     print(f"{len(states)} MNIST test digits the judge never saw, registered to the 28 x 28 grid (20 pixels)")
     print("| reward model | accuracy | judge recognizes the label | top prob >= | share | agreed | fooled |")
     print("|---|---|---|---|---|---|---|")
-    for spec in args.models:
-        scorer = load_scorer(spec)
-        logits = scorer.state_logits(core)
-        z = logits(states) if logits is not None else scorer.logits(core.render(states))
-        z = np.asarray(z, dtype=np.float64)
+    for spec, scorer in scorers:
+        z = np.asarray(states_logits(scorer, core, states), dtype=np.float64)
         p = np.exp(z - z.max(1, keepdims=True))
         p /= p.sum(1, keepdims=True)
         r = agreement_rates(p, list(scorer.categories), names, verdicts, args.fooled_prob)

@@ -1,24 +1,16 @@
 """scripts/real_digit_agreement.py: the judge and a reward model on real held-out handwriting (issue
 21, part 4's yardstick)."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from flatplay.judges.base import Verdicts
-
-ROOT = Path(__file__).resolve().parent.parent
-SCRIPT = ROOT / "scripts" / "real_digit_agreement.py"
-MNIST = ROOT.parent / "shared" / "data" / "mnist"
+from helpers_scripts import SHARED_MNIST as MNIST
+from helpers_scripts import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("real_digit_agreement", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/real_digit_agreement.py")
 
 
 def test_rates_by_hand():
@@ -70,3 +62,13 @@ def test_a_missing_folder_is_one_line_and_exit_2(tmp_path, capsys):
     assert _script().main(["--mnist", str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("real_digit_agreement.py: error: ") and "\n" not in err
+
+
+@pytest.mark.parametrize("argv, message", [(["nope:x"], "cannot read spec"),
+                                           (["builtin:tangram"], "are not the digits"),
+                                           (["--fooled-prob", "2"], "--fooled-prob must lie in [0, 1]")])
+def test_bad_models_fail_in_one_line_before_any_work(argv, message, capsys):
+    assert _script().main(argv + ["--n", "5"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("real_digit_agreement.py: error: ") and message in err
+    assert err.count("\n") == 1
