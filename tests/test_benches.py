@@ -81,11 +81,9 @@ def test_gpu_bench_runs_its_parts_on_the_cpu(tmp_path):
 def test_gpu_bench_keeps_going_when_one_precision_fails(monkeypatch, capsys):
     """On a GPU a precision can fail (out of memory, an op without a bf16 kernel): it becomes a row
     with its error and the other precisions are still measured."""
-    import importlib.util
+    from helpers_scripts import load_script
 
-    spec = importlib.util.spec_from_file_location("bench_gpu", Path(__file__).parent / "bench" / "gpu.py")
-    gpu = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gpu)
+    gpu = load_script("tests/bench/gpu.py")
 
     def rate(model, dev, precision, images, flops, peaks, min_seconds):
         if precision == "bf16":

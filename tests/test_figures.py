@@ -188,13 +188,9 @@ def test_mined_states_can_be_labelled_by_their_likeness(tmp_path):
 
 
 def test_the_tangram_diagnosis_script_refuses_bad_input_in_one_line(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
+    from helpers_scripts import load_script
 
-    path = Path(__file__).resolve().parent.parent / "scripts" / "tangram_diagnosis.py"
-    spec = importlib.util.spec_from_file_location("tangram_diagnosis", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("scripts/tangram_diagnosis.py")
     (tmp_path / "empty").mkdir()
     for argv in (["--closeness", str(tmp_path / "missing")], ["--oracle", str(tmp_path / "empty")], ["--bogus"]):
         assert module.main(argv) == 2, argv

@@ -1,20 +1,13 @@
 """scripts/judge_template_counts.py: the judge calibrated with other MNIST template counts, nothing stored."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-SCRIPT = ROOT / "scripts" / "judge_template_counts.py"
-MNIST = ROOT.parent / "shared" / "data" / "mnist"
+from helpers_scripts import SHARED_MNIST as MNIST
+from helpers_scripts import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("judge_template_counts", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/judge_template_counts.py")
 
 
 @pytest.mark.parametrize("argv, message", [(["600"], "COUNT,K"), (["a,3"], "COUNT,K"), (["0,3"], ">= 1"),

@@ -17,6 +17,7 @@ from flatplay.judges.base import Verdicts, youden_threshold
 from flatplay.judges.calibrate import stored_entry
 from flatplay.judges.tangram import SilhouetteJudge, mirror_state, move_piece, rigid_state
 from plan.cli import main as plan_main
+from helpers_scripts import SHARED_MNIST
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY_PLANNER = {"horizon": 2, "n_trajectories": 8, "elites_size": 2, "n_inner_iterations": 1}
@@ -152,7 +153,7 @@ def test_shapegrid_judge_shares_no_data_with_the_digits_models():
         assert init["source"].startswith("mnist:"), config
     meta = load_scorer("builtin:digits").meta
     assert meta["train_config"]["data"]["source"].startswith("mnist:")  # the shipped model's own record
-    shared = ROOT.parent / "shared" / "data" / "mnist"
+    shared = SHARED_MNIST
     if (shared / "t10k-images-idx3-ubyte.gz").is_file():
         from flatplay.data.mnist import load_mnist
 

@@ -1,24 +1,17 @@
 """Hard negatives mined from free play without a judge (scripts/mine_states.py) and the digits
 DataModule's ``negatives`` (issue 21, part 4)."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 
 from flatplay.errors import ConfigError
 from helpers_rundir import finished_run
-
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "mine_states.py"
+from helpers_scripts import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("mine_states", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/mine_states.py")
 
 
 def test_mined_states_are_the_trajectory_rows_from_start_every_k_and_the_last(tmp_path, capsys):

@@ -18,6 +18,7 @@ from plan.config import to_dict as plan_to_dict
 from plan.sweep import judged as J
 from plan.sweep.cli import main as sweep_main, parse
 from plan.sweep.settings import expand, resolve_settings
+from helpers_scripts import SHARED_MNIST
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ["section35_regularization", "section35_temperature", "section35_categories",
@@ -55,7 +56,6 @@ def test_stray_cells_by_hand():
             core.stray_cells(batch, radius=bad)
 
 
-SHARED_MNIST = ROOT.parent / "shared" / "data" / "mnist"
 
 
 @pytest.mark.skipif(not (SHARED_MNIST / "train-images-idx3-ubyte.gz").is_file(), reason="../shared/data/mnist is not here")
