@@ -49,9 +49,10 @@ def state_reader(scorer: Any, core: Any) -> Callable[[np.ndarray], np.ndarray] |
 def states_logits(scorer: Any, core: Any, states: np.ndarray, chunk: int = 512) -> np.ndarray:
     """``float32 [N, C]`` logits of ``states`` of ``core``: through :func:`state_reader` where the
     scorer reads states, else of the renders, ``chunk`` states at a time."""
+    from flatplay.data.arrangements import render_in_chunks  # not at the top: this module stays light
+
     states = np.asarray(states, dtype=np.float64)
     read = state_reader(scorer, core)
     if read is not None:
         return np.asarray(read(states))
-    return np.concatenate([np.asarray(scorer.logits(core.render(states[i:i + chunk])))
-                           for i in range(0, len(states), chunk)])
+    return np.concatenate([np.asarray(scorer.logits(images)) for images in render_in_chunks(core, states, chunk)])
