@@ -153,15 +153,14 @@ def test_shapegrid_judge_shares_no_data_with_the_digits_models():
         assert init["source"].startswith("mnist:"), config
     meta = load_scorer("builtin:digits").meta
     assert meta["train_config"]["data"]["source"].startswith("mnist:")  # the shipped model's own record
-    shared = SHARED_MNIST
-    if (shared / "t10k-images-idx3-ubyte.gz").is_file():
+    if (SHARED_MNIST / "t10k-images-idx3-ubyte.gz").is_file():
         from flatplay.data.mnist import load_mnist
 
-        images, labels = load_mnist(shared, "test")
+        images, labels = load_mnist(SHARED_MNIST, "test")
         np.testing.assert_array_equal(images[data["template_index"]], data["template_images"])
         np.testing.assert_array_equal(labels[data["validation_index"]], data["validation_labels"])
         with tempfile.TemporaryDirectory() as tmp:
-            rebuilt = make_mnist_templates(str(shared), Path(tmp) / "templates.npz")
+            rebuilt = make_mnist_templates(str(SHARED_MNIST), Path(tmp) / "templates.npz")
         for key, value in rebuilt.items():
             np.testing.assert_array_equal(value, data[key], err_msg=key)
 

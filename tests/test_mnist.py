@@ -17,10 +17,9 @@ import pytest
 
 from flatplay.data.mnist import MNIST_FILES, ensure_mnist, load_mnist, mnist_folder, write_idx
 from flatplay.errors import FlatplayError
-from helpers_scripts import SHARED_MNIST
+from helpers_scripts import SHARED_MNIST as SHARED
 
 ROOT = Path(__file__).resolve().parent.parent
-SHARED = SHARED_MNIST
 needs_shared = pytest.mark.skipif(not (SHARED / "train-images-idx3-ubyte.gz").is_file(),
                                   reason="../shared/data/mnist is not here")
 

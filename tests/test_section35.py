@@ -56,8 +56,6 @@ def test_stray_cells_by_hand():
             core.stray_cells(batch, radius=bad)
 
 
-
-
 @pytest.mark.skipif(not (SHARED_MNIST / "train-images-idx3-ubyte.gz").is_file(), reason="../shared/data/mnist is not here")
 def test_random_arrangements_have_stray_cells_registered_mnist_digits_almost_none():
     """The calibration of the docstring: about 7 of the 20 lit cells of a random arrangement are
