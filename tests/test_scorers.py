@@ -23,6 +23,7 @@ def _images(n, size=64, seed=0):
     ("flatnetlite", 58, 23_974_154),  # the published 23.9 M
     ("flatnet", 28, 19_158_794),
     ("compact", 28, 105_866),
+    ("compact-half", 28, 26_698),    # conv 80 + 1,168; FC 784*32+32 = 25,120; 32*10+10 = 330
 ])
 def test_flatnet_parameter_counts(arch, size, expected):
     with torch.device("meta"):

@@ -29,7 +29,8 @@ from train.metrics import validation_metrics
 
 class FlatnetModule(L.LightningModule):
     """Args:
-        arch: "compact" (default, small), "flatnetlite" or "flatnet" (REFERENCE "Flatnet", Table E.1).
+        arch: "compact" (default, small), "compact-half" (half its channels), "flatnetlite" or
+            "flatnet" (REFERENCE "Flatnet", Table E.1).
         kappa: entropy-regularization strength (lambda in Table E.1; kappa in (3.2)).
         random_weight: weight of the uniform-target cross-entropy on random images.
         lr: Adam learning rate (1e-3, Appendix E).

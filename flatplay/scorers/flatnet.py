@@ -8,6 +8,11 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
 
 * ``"compact"`` (default): conv16-pool-conv32-pool-FC64-FC(C), about 0.1 M parameters (0.4 MB at
   28 x 28). Small enough to score hundreds of thousands of renders per planning run on a CPU.
+* ``"compact-half"``: the same layers with half the channels and units (conv8-pool-conv16-pool-
+  FC32-FC(C), 26,698 parameters at 28 x 28): a quarter of compact's multiply-adds, yet about 0.55x
+  its time on one CPU thread (such small convolutions are bound by memory traffic, not arithmetic),
+  so an ensemble of three (below) costs about twice one compact network
+  (``tests/bench/scorers.py --flatnets``).
 * ``"flatnet"``: the thesis author's network (REFERENCE "Flatnet"): conv32 (3x3) - conv64 (3x3) -
   maxpool 2 - FC 2048 - FC 128 - FC(C), with dropout 0.25 after the pool and 0.5 after FC 2048.
   Its published size, 95.8 M parameters, is what this layer list gives for a 58 x 58 input
@@ -92,11 +97,13 @@ def inference_order(net: nn.Module) -> nn.Module:
     return nn.Sequential(*layers)
 
 
-def _compact(num_classes: int, input_size: int) -> nn.Module:
+def _compact(num_classes: int, input_size: int, widths: tuple[int, int, int] = (16, 32, 64)) -> nn.Module:
+    """conv(w1)-pool-conv(w2)-pool-FC(w3)-FC(C), 3x3 convolutions padded to keep the side."""
+    w1, w2, w3 = widths
     features = nn.Sequential(
-        nn.Conv2d(1, 16, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
-        nn.Conv2d(16, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten())
-    head = [nn.Linear(_flat_features(features, input_size), 64), nn.ReLU(), nn.Linear(64, num_classes)]
+        nn.Conv2d(1, w1, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2),
+        nn.Conv2d(w1, w2, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2), nn.Flatten())
+    head = [nn.Linear(_flat_features(features, input_size), w3), nn.ReLU(), nn.Linear(w3, num_classes)]
     return nn.Sequential(*features, *head)
 
 
@@ -118,7 +125,8 @@ class Arch(NamedTuple):
 
 
 # the one table of flatnet architectures (train.FlatnetModule reads its names from here)
-ARCHS: dict[str, Arch] = {"compact": Arch(8, _compact), "flatnetlite": Arch(6, partial(_two_conv, 512)),
+ARCHS: dict[str, Arch] = {"compact": Arch(8, _compact), "compact-half": Arch(8, partial(_compact, widths=(8, 16, 32))),
+                          "flatnetlite": Arch(6, partial(_two_conv, 512)),
                           "flatnet": Arch(6, partial(_two_conv, 2048))}
 
 

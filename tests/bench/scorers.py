@@ -10,6 +10,10 @@
 * preprocessing of the same renders: ours (:func:`to_clip_tensor`) against open_clip's stock PIL
   pipeline (``Image.fromarray`` + the eval transform), per image, at 224 px (no resize needed) and
   at 256 px (resize + crop). The ratio column is stock / ours, measured in this process.
+* ``--flatnets``: what the planner pays per imagined ShapeGridWorld state (the state path,
+  ``state_logits``, 512 states a call as in one iCEM iteration of the demo) for one compact flatnet, one
+  ``compact-half`` and ensembles of three of each (``ensemble:A,B,C``), random weights; the ratio
+  column is against the one compact network, measured in this process.
 """
 
 from __future__ import annotations
@@ -77,6 +81,35 @@ def bench_model(name: str, device: str, precision: str, n: int, tmp: str) -> dic
             "images_per_s": count / sec, "ms_per_image": 1e3 * sec / count, "load_s": t_load}
 
 
+def bench_flatnet_states(tmp: str, n: int = 512) -> list[dict]:
+    """States per second of the flatnet state path for single networks and ensembles of three."""
+    import sys
+    from pathlib import Path
+
+    from flatplay.envs import make_core
+    from flatplay.scorers import load_scorer
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from helpers_clip import make_tiny_flatnet_export
+
+    core = make_core("shapegrid")
+    states = core.reset(np.random.default_rng(0), n)
+    files = {arch: [str(make_tiny_flatnet_export(Path(tmp) / f"{arch}{k}.safetensors", arch=arch, seed=k))
+                    for k in range(3)] for arch in ("compact", "compact-half")}
+    specs = {"compact": files["compact"][0], "compact-half": files["compact-half"][0],
+             "3 x compact-half": "ensemble:" + ",".join(files["compact-half"]),
+             "3 x compact": "ensemble:" + ",".join(files["compact"])}
+    rows, base = [], None
+    print(f"{'flatnet (state path)':20s} {'states/s':>10s} {'vs compact':>10s}")
+    for label, spec in specs.items():
+        fn = load_scorer(spec, batch_size=n).state_logits(core)
+        sec = best_time(lambda: fn(states), repeats=7)
+        base = sec if base is None else base
+        rows.append({"model": label, "states_per_s": n / sec, "time_vs_compact": sec / base})
+        print(f"{label:20s} {n / sec:10.0f} {sec / base:9.2f}x", flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--n", type=int, default=16, help="images per CLIP measurement (flatnet uses max(n, 64))")
@@ -87,9 +120,16 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, metavar="PATH")
     p.add_argument("--tiny", action="store_true",
                    help="2 images, the compact flatnet and a 2-layer CLIP at 224 px (also FLATPLAY_BENCH_TINY=1)")
+    p.add_argument("--flatnets", action="store_true",
+                   help="only the flatnet state-path comparison: compact vs compact-half vs ensembles of three")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     import tempfile
+
+    if args.flatnets:
+        with tempfile.TemporaryDirectory() as tmp:
+            bench_flatnet_states(tmp)
+        return 0
 
     if args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1":
         from pathlib import Path
