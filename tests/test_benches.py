@@ -52,6 +52,13 @@ def test_scorers_bench(tmp_path):
     assert [p["what"] for p in out["preprocess"]] == ["preprocess 224px -> 224", "preprocess 256px -> 224"]
 
 
+def test_scorers_bench_flatnets_times_single_networks_and_ensembles(tmp_path):
+    out = run_bench("scorers.py", tmp_path, "--flatnets")
+    rows = out["flatnets"]
+    assert [r["model"] for r in rows] == ["compact", "compact-half", "3 x compact-half", "3 x compact"]
+    assert rows[0]["time_vs_compact"] == 1.0 and all(r["states_per_s"] > 0 and r["n"] == 16 for r in rows)
+
+
 def test_plan_bench_times_four_paths_that_play_the_same_steps(tmp_path):
     out = run_bench("plan.py", tmp_path, "--paths", "new,serial,old,ahead")
     assert out["tiny"] and out["same_steps"] and set(out["paths"]) == {"new", "serial", "old", "ahead"}

@@ -105,7 +105,7 @@ def bench_flatnet_states(tmp: str, n: int = 512) -> list[dict]:
         fn = load_scorer(spec, batch_size=n).state_logits(core)
         sec = best_time(lambda: fn(states), repeats=7)
         base = sec if base is None else base
-        rows.append({"model": label, "states_per_s": n / sec, "time_vs_compact": sec / base})
+        rows.append({"model": label, "n": n, "states_per_s": n / sec, "time_vs_compact": sec / base})
         print(f"{label:20s} {n / sec:10.0f} {sec / base:9.2f}x", flush=True)
     return rows
 
@@ -127,8 +127,13 @@ def main(argv=None) -> int:
     import tempfile
 
     if args.flatnets:
+        tiny = args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1"
         with tempfile.TemporaryDirectory() as tmp:
-            bench_flatnet_states(tmp)
+            rows = bench_flatnet_states(tmp, n=16 if tiny else 512)
+        if args.json:
+            from flatplay import atomic
+
+            atomic.write_json(args.json, {"threads": args.threads, "torch": torch.__version__, "flatnets": rows})
         return 0
 
     if args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1":
