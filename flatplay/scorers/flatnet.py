@@ -9,9 +9,9 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
 * ``"compact"`` (default): conv16-pool-conv32-pool-FC64-FC(C), about 0.1 M parameters (0.4 MB at
   28 x 28). Small enough to score hundreds of thousands of renders per planning run on a CPU.
 * ``"compact-half"``: the same layers with half the channels and units (conv8-pool-conv16-pool-
-  FC32-FC(C), 26,698 parameters at 28 x 28): a quarter of compact's multiply-adds, yet about 0.55x
+  FC32-FC(C), 26,698 parameters at 28 x 28): a quarter of compact's multiply-adds, yet about half
   its time on one CPU thread (such small convolutions are bound by memory traffic, not arithmetic),
-  so an ensemble of three (below) costs about twice one compact network
+  so an ensemble of three (below) costs about 1.6 compact networks
   (``tests/bench/scorers.py --flatnets``).
 * ``"flatnet"``: the thesis author's network (REFERENCE "Flatnet"): conv32 (3x3) - conv64 (3x3) -
   maxpool 2 - FC 2048 - FC 128 - FC(C), with dropout 0.25 after the pool and 0.5 after FC 2048.
