@@ -53,17 +53,24 @@ def bench_preprocess(n: int) -> list[dict]:
     return rows
 
 
+def random_flatnet(path, arch: str = "compact", seed: int = 0) -> str:
+    """A random-weight flatnet export at ``path`` (tests/helpers_clip.py's), as a scorer spec."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from helpers_clip import make_tiny_flatnet_export
+
+    return str(make_tiny_flatnet_export(path, arch=arch, seed=seed))
+
+
 def bench_model(name: str, device: str, precision: str, n: int, tmp: str) -> dict:
     from flatplay.scorers import load_scorer
 
     if name == "compact":
-        import sys
         from pathlib import Path
 
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        from helpers_clip import make_tiny_flatnet_export
-
-        spec = str(make_tiny_flatnet_export(Path(tmp) / "compact.safetensors"))
+        spec = random_flatnet(Path(tmp) / "compact.safetensors")
         batch = max(n, 64)
     else:
         spec = f"openclip:{name}:random"
@@ -83,19 +90,15 @@ def bench_model(name: str, device: str, precision: str, n: int, tmp: str) -> dic
 
 def bench_flatnet_states(tmp: str, n: int = 512) -> list[dict]:
     """States per second of the flatnet state path for single networks and ensembles of three."""
-    import sys
     from pathlib import Path
 
     from flatplay.envs import make_core
     from flatplay.scorers import load_scorer
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from helpers_clip import make_tiny_flatnet_export
-
     core = make_core("shapegrid")
     states = core.reset(np.random.default_rng(0), n)
-    files = {arch: [str(make_tiny_flatnet_export(Path(tmp) / f"{arch}{k}.safetensors", arch=arch, seed=k))
-                    for k in range(3)] for arch in ("compact", "compact-half")}
+    files = {arch: [random_flatnet(Path(tmp) / f"{arch}{k}.safetensors", arch, k) for k in range(3)]
+             for arch in ("compact", "compact-half")}
     specs = {"compact": files["compact"][0], "compact-half": files["compact-half"][0],
              "3 x compact-half": "ensemble:" + ",".join(files["compact-half"]),
              "3 x compact": "ensemble:" + ",".join(files["compact"])}
@@ -126,8 +129,8 @@ def main(argv=None) -> int:
     torch.set_num_threads(args.threads)
     import tempfile
 
+    tiny = args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1"
     if args.flatnets:
-        tiny = args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1"
         with tempfile.TemporaryDirectory() as tmp:
             rows = bench_flatnet_states(tmp, n=16 if tiny else 512)
         if args.json:
@@ -136,7 +139,7 @@ def main(argv=None) -> int:
             atomic.write_json(args.json, {"threads": args.threads, "torch": torch.__version__, "flatnets": rows})
         return 0
 
-    if args.tiny or os.environ.get("FLATPLAY_BENCH_TINY") == "1":
+    if tiny:
         from pathlib import Path
 
         from gpu import register_tiny_model  # tests/bench/gpu.py: the same tiny open_clip config
