@@ -11,7 +11,7 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
 * ``"compact-half"``: the same layers with half the channels and units (conv8-pool-conv16-pool-
   FC32-FC(C), 26,698 parameters at 28 x 28): a quarter of compact's multiply-adds, yet about half
   its time on one CPU thread (such small convolutions are bound by memory traffic, not arithmetic),
-  so an ensemble of three (below) costs about 1.6 compact networks
+  so an ensemble of three (below) costs 1.5-1.7 compact networks
   (``tests/bench/scorers.py --flatnets``).
 * ``"flatnet"``: the thesis author's network (REFERENCE "Flatnet"): conv32 (3x3) - conv64 (3x3) -
   maxpool 2 - FC 2048 - FC 128 - FC(C), with dropout 0.25 after the pool and 0.5 after FC 2048.
