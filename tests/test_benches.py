@@ -55,7 +55,7 @@ def test_scorers_bench(tmp_path):
 def test_scorers_bench_flatnets_times_single_networks_and_ensembles(tmp_path):
     out = run_bench("scorers.py", tmp_path, "--flatnets")
     rows = out["flatnets"]
-    assert [r["model"] for r in rows] == ["compact", "compact-half", "3 x compact-half", "3 x compact"]
+    assert [r["model"] for r in rows] == ["compact", "compact-half", "compact-framed", "3 x compact-half", "3 x compact"]
     assert rows[0]["time_vs_compact"] == 1.0 and all(r["states_per_s"] > 0 and r["n"] == 16 for r in rows)
 
 

@@ -103,12 +103,23 @@ def test_states_logits_reads_states_where_it_can_and_renders_in_chunks_where_not
     assert plain.calls == [4, 4, 3]
 
 
-def _flatnet_export(path, input_size, core):
+def _flatnet_export(path, input_size, core, arch="compact"):
     torch.manual_seed(0)
-    meta = scorer_metadata("flatnet", {"arch": "compact", "input_size": input_size, "num_classes": 3},
+    meta = scorer_metadata("flatnet", {"arch": arch, "input_size": input_size, "num_classes": 3},
                            ["a", "b", "c"], normalization={"mean": [0.3], "std": [0.7]},
                            render={"env": "shapegrid", "params": core.params_dict()})
-    return str(save_export(path, build_flatnet("compact", 3, input_size).state_dict(), meta))
+    return str(save_export(path, build_flatnet(arch, 3, input_size).state_dict(), meta))
+
+
+def test_framed_flatnet_state_path_equals_its_render_path_and_ignores_a_shift(tmp_path):
+    core = make_core("shapegrid")
+    scorer = load_scorer(_flatnet_export(tmp_path / "f.safetensors", 28, core, arch="compact-framed"))
+    states = core.reset(np.random.default_rng(3), 9)
+    assert _same_bits(scorer.state_logits(core)(states), scorer.logits(core.render(states)))
+    xy = states[:, :40].reshape(9, 20, 2)
+    moved = states.copy()  # every creation moved so that its top-left lit cell is at (0, 0)
+    moved[:, :40] = (xy - xy.min(1, keepdims=True)).reshape(9, 40)
+    np.testing.assert_allclose(scorer.state_logits(core)(moved), scorer.state_logits(core)(states), atol=1e-5)
 
 
 @pytest.mark.parametrize("input_size", [56, 14, 8])  # half cells, two cells, 28-px blocks of a 224 px render

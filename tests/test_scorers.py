@@ -24,11 +24,53 @@ def _images(n, size=64, seed=0):
     ("flatnet", 28, 19_158_794),
     ("compact", 28, 105_866),
     ("compact-half", 28, 26_698),    # conv 80 + 1,168; FC 784*32+32 = 25,120; 32*10+10 = 330
+    ("compact-framed", 28, 105_866),  # compact behind MnistFrame, which has no parameters
 ])
 def test_flatnet_parameter_counts(arch, size, expected):
     with torch.device("meta"):
         net = build_flatnet(arch, 10, size)
     assert sum(p.numel() for p in net.parameters()) == expected
+
+
+def test_mnist_frame_scales_the_box_to_20_and_centres_the_ink_by_hand():
+    from flatplay.scorers.flatnet import MnistFrame
+
+    x = torch.full((1, 1, 28, 28), 1.0)            # light ground, two dark dots 10 apart on row 5
+    x[0, 0, 5, 3] = x[0, 0, 5, 13] = -0.5
+    y = MnistFrame()(x)[0, 0]
+    # box 11 px -> scale 20 / 11; centre of mass (8, 5) -> (13.5, 13.5); dots land at
+    # x = 13.5 -+ 5 * 20 / 11 = 4.409 and 22.591, y = 13.5: split over rows 13 and 14 and two columns
+    s = 20 / 11
+    u = [13.5 - 5 * s, 13.5 + 5 * s]
+    expected = torch.full((28, 28), 1.0)
+    for ux in u:
+        c, f = int(np.floor(ux)), ux - np.floor(ux)
+        for col, wx in ((c, 1 - f), (c + 1, f)):
+            for row in (13, 14):
+                expected[row, col] = 1.0 - 1.5 * wx * 0.5
+    torch.testing.assert_close(y, expected)
+    assert torch.isclose((1.0 - y).sum(), torch.tensor(3.0))  # the ink (2 x 1.5) is all there
+
+
+def test_mnist_frame_ignores_where_and_how_large_a_creation_is():
+    from flatplay.scorers.flatnet import MnistFrame
+
+    rng = np.random.default_rng(0)
+    cells = rng.choice(100, size=12, replace=False)
+    small = torch.zeros(1, 1, 28, 28)
+    small[0, 0, 2 + cells // 10, 3 + cells % 10] = 1.0     # light ink on dark, inside a 10 x 10 box
+    moved = torch.roll(small, shifts=(9, 11), dims=(2, 3))  # the same dots 9 down, 11 right
+    frame = MnistFrame()
+    torch.testing.assert_close(frame(moved), frame(small))
+    out = frame(small)
+    ink = out[0, 0]
+    ys, xs = torch.nonzero(ink > 1e-6, as_tuple=True)
+    assert torch.isclose(ink.sum(), small.sum())                           # no ink lost
+    com = torch.stack([(ink.sum(0) * torch.arange(28.)).sum(), (ink.sum(1) * torch.arange(28.)).sum()]) / ink.sum()
+    torch.testing.assert_close(com, torch.tensor([13.5, 13.5]))            # centre of mass at the centre
+    assert 18 <= max(xs.max() - xs.min(), ys.max() - ys.min()) <= 21       # the box now spans 20 px
+    blank = torch.full((2, 1, 28, 28), 0.3)
+    torch.testing.assert_close(frame(blank), blank)                        # no ink: unchanged
 
 
 def test_compact_is_well_under_5_mb_and_gives_logits():

@@ -127,3 +127,33 @@ def test_datamodule_adds_stray_digits_after_the_scrambled_ones(tmp_path):
     assert int(labelled.sum()) == 32 and (target[46:].max(1).values < 0.95).all()  # every stray copy is softened
     with pytest.raises(Exception, match="stray_size must be >= 0"):
         DigitsGridDataModule(stray_size=-1)
+
+
+def test_graded_fractions_weigh_each_moved_cell_by_its_distance_from_the_strokes():
+    from flatplay.data.scrambled import graded_fractions
+
+    cells = _digit(m=10, n=12)                          # (3..12, 5) lit, two slots absent
+    moved = np.zeros((1, 12), dtype=bool)
+    cells[0, 0], moved[0, 0] = (4, 6), True             # beside (4, 5): d = 1 counts 0
+    assert np.allclose(graded_fractions(cells, moved, 12.0), [0.0])
+    cells[0, 0] = (8, 9)                                # 4 below (8, 5): (4 - 1) / 12 = 0.25 of a cell
+    assert np.allclose(graded_fractions(cells, moved, 12.0), [0.025])
+    cells[0, 1], moved[0, 1] = (27, 27), True           # far corner: sqrt(15^2 + 22^2) - 1 > 12 counts 1
+    assert np.allclose(graded_fractions(cells, moved, 12.0), [0.125])
+    assert np.allclose(graded_fractions(cells, np.ones((1, 12), dtype=bool), 12.0), [1.0])  # nothing stayed
+
+
+def test_graded_stray_targets_rise_as_the_stray_comes_back():
+    from flatplay.data.scrambled import stray_digits
+
+    cells = _digit(m=20, n=20)
+    cells[0, 10:] = np.stack([np.arange(10) + 3, np.full(10, 6)], axis=-1)  # a 10 x 2 bar: 20 cells
+    out, _, targets, frac = stray_digits(cells, np.array([4]), 200, 10, 28, 28, seed=2, power=12.0,
+                                         max_strays=1, min_dist=1.0, ramp=12.0)
+    bar = cells[0]  # distance of the one moved cell from the 19 that stayed
+    d = np.array([np.sqrt(((o[(o != bar).any(1)][:, None] - o[(o == bar).all(1)][None]) ** 2).sum(-1)).min()
+                  for o in out])
+    assert np.allclose(frac, np.clip(d - 1, 0, 12) / 12 / 20, atol=1e-9)  # one stray, graded (ramp 12)
+    near, far = targets[d <= 2, 4], targets[d >= 13, 4]
+    assert near.size and far.size and near.min() > 0.9 and np.allclose(far, 0.95 ** 12 + (1 - 0.95 ** 12) / 10)
+    assert np.all(np.diff(targets[np.argsort(d), 4]) <= 1e-7)             # never more sure farther away

@@ -132,6 +132,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             ``stray_min_dist`` cells away from the digit (stray dots), soft targets like the scrambled
             digits with ``w = (1 - k / m) ** stray_power`` (:func:`flatplay.data.scrambled.stray_digits`):
             a digit with a dot far from its strokes is much less of a digit.
+        scramble_ramp, stray_ramp: grade the scrambled / stray digits' moved cells by distance
+            (:func:`flatplay.data.scrambled.graded_fractions`): a moved cell counts
+            ``min(1, (d - 1) / ramp)`` of a cell, ``d`` its distance in cells from the nearest cell
+            that stayed, so the target rises as a dot comes back to the strokes (``null``: every
+            moved cell counts 1, the default). With ``stray_min_dist: 1`` strays land anywhere.
         input_size: side of the network input (images are resized with ``to_flatnet_tensor``).
         batch_size: 128 in the thesis (Appendix E).
     """
@@ -142,7 +147,8 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
                  batch_size: int = 128, num_workers: int = 0, seed: int = 0, scrambled_size: int = 0,
                  scramble_power: float = 1.0, download: bool = False, train_first: int | None = None,
                  negatives: list[str] | None = None, stray_size: int = 0, stray_max: int = 3,
-                 stray_power: float = 12.0, stray_min_dist: float = 4.0, negatives_target: str = "uniform"):
+                 stray_power: float = 12.0, stray_min_dist: float = 4.0, negatives_target: str = "uniform",
+                 scramble_ramp: float | None = None, stray_ramp: float | None = None):
         super().__init__()
         check(random_size >= 0, f"random_size must be >= 0, got {random_size}")
         check(train_first is None or train_first >= 1, f"train_first must be >= 1 or null, got {train_first}")
@@ -152,6 +158,9 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
         check(stray_size >= 0 and stray_max >= 1 and stray_power > 0 and stray_min_dist >= 1,
               f"stray_size must be >= 0, stray_max >= 1, stray_power > 0 and stray_min_dist >= 1, got "
               f"{stray_size}, {stray_max}, {stray_power}, {stray_min_dist}")
+        for name, ramp in (("scramble_ramp", scramble_ramp), ("stray_ramp", stray_ramp)):
+            check(ramp is None or (isinstance(ramp, (int, float)) and not isinstance(ramp, bool) and ramp > 0),
+                  f"{name} must be a number > 0 or null, got {ramp!r}")
         check(val_random >= 1, f"val_random must be >= 1, got {val_random}")
         check(batch_size >= 1, f"batch_size must be >= 1, got {batch_size}")
         check(input_size >= 8, f"input_size must be >= 8, got {input_size}")
@@ -263,11 +272,11 @@ class DigitsGridDataModule(SeededShuffle, L.LightningDataModule):
             parts = [_soft(p, self.num_classes) for p in parts] + negatives
             if h.scrambled_size:
                 parts.append(self._soft_digits("train", tr, scrambled_digits, n=h.scrambled_size, seed=h.seed + 3,
-                                               power=h.scramble_power))
+                                               power=h.scramble_power, ramp=h.scramble_ramp))
             if h.stray_size:
                 parts.append(self._soft_digits("train", tr, stray_digits, n=h.stray_size, seed=h.seed + 4,
                                                power=h.stray_power, max_strays=h.stray_max,
-                                               min_dist=h.stray_min_dist))
+                                               min_dist=h.stray_min_dist, ramp=h.stray_ramp))
         self._tensors = {"train": _cat(parts), "val_tp": val_lab, "val_fp": self._random(h.val_random, h.seed + 2)}
 
     def train_dataloader(self):

@@ -29,8 +29,9 @@ from train.metrics import validation_metrics
 
 class FlatnetModule(L.LightningModule):
     """Args:
-        arch: "compact" (default, small), "compact-half" (half its channels), "flatnetlite" or
-            "flatnet" (REFERENCE "Flatnet", Table E.1).
+        arch: "compact" (default, small), "compact-half" (half its channels), "compact-framed"
+            (compact behind MNIST's normalisation of the input), "flatnetlite" or "flatnet"
+            (REFERENCE "Flatnet", Table E.1); :data:`flatplay.scorers.flatnet.ARCHS`.
         kappa: entropy-regularization strength (lambda in Table E.1; kappa in (3.2)).
         random_weight: weight of the uniform-target cross-entropy on random images.
         lr: Adam learning rate (1e-3, Appendix E).
@@ -137,7 +138,8 @@ def training_context(trainer: L.Trainer) -> dict[str, Any]:
 #: them stays what it was, and the shipped builtin:digits rebuilds byte for byte.
 LATER_DEFAULTS = {"model": {"members": 1},
                   "data": {"negatives": None, "stray_size": 0, "stray_max": 3, "stray_power": 12.0,
-                           "stray_min_dist": 4.0, "negatives_target": "uniform"}}
+                           "stray_min_dist": 4.0, "negatives_target": "uniform",
+                           "scramble_ramp": None, "stray_ramp": None}}
 
 
 def _without_later_defaults(config: dict[str, Any]) -> dict[str, Any]:

@@ -7,6 +7,13 @@ the grid (cells the digit does not occupy), labelled with the soft target
 cross-entropy-to-target term as the random arrangements (Appendix E), these give the reward a slope
 from random towards real digits (the false-positive / noise trade-off of Section 3.2): the more of
 a digit's strokes are in place, the more confident the model may be.
+
+Graded by distance (``ramp``, :func:`graded_fractions`): a moved cell counts towards ``f`` by how far
+it lands from the cells that stayed, ``min(1, (d - 1) / ramp)`` for Euclidean distance ``d`` in
+cells, instead of fully wherever it lands. A dot put back beside the strokes then costs nothing and
+one parked in a far corner the most, so the target rises all the way as a stray dot comes home:
+the slope a planner that moves one dot at a time can climb (free play's stray dots sit at their
+random start, where every move of up to 7 cells looked no better to the ungraded model).
 """
 
 from __future__ import annotations
@@ -62,23 +69,49 @@ def scrambled_targets(labels: np.ndarray, fractions: np.ndarray, num_classes: in
 
 
 def scrambled_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes: int, width: int,
-                     height: int, seed: int = 0, power: float = 1.0, values: np.ndarray | None = None):
+                     height: int, seed: int = 0, power: float = 1.0, values: np.ndarray | None = None,
+                     ramp: float | None = None):
     """``n`` scrambled copies of randomly chosen rows: ``(cells, values or None, targets, fractions)``.
 
-    ``f ~ U(0, 1)`` per copy; ``fractions`` are the realised ones (moved / present).
+    ``f ~ U(0, 1)`` per copy; ``fractions`` are the realised ones (moved / present, or with ``ramp``
+    the distance-graded ones of :func:`graded_fractions`).
     """
     rng = np.random.default_rng(seed)
     pick = rng.integers(len(cells), size=n)
     f = rng.uniform(0.0, 1.0, size=n)
     out, moved = scramble_cells(cells[pick], f, width, height, rng)
-    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power)
+    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power, ramp)
 
 
-def _soft_copies(cells, labels, values, pick, out, moved, num_classes: int, power: float):
+def graded_fractions(cells: np.ndarray, moved: np.ndarray, ramp: float) -> np.ndarray:
+    """``[N]``: each row's moved cells weighed by how far they landed, over its present cells.
+
+    A moved cell at Euclidean distance ``d`` (in cells) from the nearest cell that did not move
+    counts ``min(1, (d - 1) / ramp)``: 0 right beside the strokes (``d = 1``), 1 at ``ramp + 1``
+    cells or more, or when every cell moved (no stroke is left to be near). Ungraded, each counts 1.
+    """
+    cells = np.asarray(cells, dtype=np.float64)
+    present = (cells >= 0).all(-1)
+    out = np.zeros(len(cells))
+    for i in range(len(cells)):
+        here, stay = moved[i] & present[i], ~moved[i] & present[i]
+        if not here.any():
+            continue
+        if not stay.any():
+            out[i] = here.sum()
+        else:
+            d = np.sqrt(((cells[i, here][:, None] - cells[i, stay][None]) ** 2).sum(-1)).min(1)
+            out[i] = np.clip((d - 1.0) / ramp, 0.0, 1.0).sum()
+    return out / np.maximum(present.sum(1), 1)
+
+
+def _soft_copies(cells, labels, values, pick, out, moved, num_classes: int, power: float,
+                 ramp: float | None = None):
     """``(cells, values or None, targets, fractions)`` of the copies ``pick`` after their cells were
-    moved (``out``, ``moved``): the realised fraction moved / present, targets by it and ``power``."""
+    moved (``out``, ``moved``): the realised fraction moved / present (with ``ramp``, graded by
+    distance: :func:`graded_fractions`), targets by it and ``power``."""
     present = np.maximum((cells[pick] >= 0).all(-1).sum(1), 1)
-    realised = moved.sum(1) / present
+    realised = moved.sum(1) / present if ramp is None else graded_fractions(out, moved, ramp)
     vals = None if values is None else np.asarray(values)[pick]
     return out, vals, scrambled_targets(labels[pick], realised, num_classes, power), realised
 
@@ -94,13 +127,14 @@ def stray_cells(cells: np.ndarray, counts: np.ndarray, width: int, height: int, 
 
 def stray_digits(cells: np.ndarray, labels: np.ndarray, n: int, num_classes: int, width: int, height: int,
                  seed: int = 0, power: float = 12.0, max_strays: int = 3, min_dist: float = 4.0,
-                 values: np.ndarray | None = None):
+                 values: np.ndarray | None = None, ramp: float | None = None):
     """``n`` copies of randomly chosen rows with ``k ~ U{1..max_strays}`` cells moved far from the
     digit (:func:`stray_cells`), soft targets as :func:`scrambled_targets` with the moved fraction and
-    ``power`` (12: one stray of 20 cells keeps weight 0.54, two 0.28, three 0.14). Returns
-    ``(cells, values or None, targets, fractions)``."""
+    ``power`` (12: one stray of 20 cells keeps weight 0.54, two 0.28, three 0.14); with ``ramp`` the
+    fraction is graded by how far each stray landed (:func:`graded_fractions`; ``min_dist=1`` then
+    lets strays land anywhere). Returns ``(cells, values or None, targets, fractions)``."""
     rng = np.random.default_rng(seed)
     pick = rng.integers(len(cells), size=n)
     counts = rng.integers(1, max_strays + 1, size=n)
     out, moved = stray_cells(cells[pick], counts, width, height, min_dist, rng)
-    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power)
+    return _soft_copies(cells, labels, values, pick, out, moved, num_classes, power, ramp)

@@ -13,6 +13,11 @@ Architectures (input: one grey channel, ``input_size x input_size``, normally th
   its time on one CPU thread (such small convolutions are bound by memory traffic, not arithmetic),
   so an ensemble of three (below) costs 1.5-1.7 compact networks
   (``tests/bench/scorers.py --flatnets``).
+* ``"compact-framed"``: compact behind :class:`MnistFrame`, MNIST's own normalisation applied to
+  the input (the ink's bounding box scaled to fit 20 of 28 pixels, its centre of mass moved to the
+  centre; no parameters). The network then reads a creation wherever it lies and at any size, as
+  a person (and the judge) does, and a dot far from the strokes shrinks the digit it is drawn
+  with: a stray dot costs the reward, the more the farther it is.
 * ``"flatnet"``: the thesis author's network (REFERENCE "Flatnet"): conv32 (3x3) - conv64 (3x3) -
   maxpool 2 - FC 2048 - FC 128 - FC(C), with dropout 0.25 after the pool and 0.5 after FC 2048.
   Its published size, 95.8 M parameters, is what this layer list gives for a 58 x 58 input
@@ -97,6 +102,57 @@ def inference_order(net: nn.Module) -> nn.Module:
     return nn.Sequential(*layers)
 
 
+class MnistFrame(nn.Module):
+    """MNIST's normalisation of a digit (LeCun et al.: each digit's bounding box size-normalised to
+    20 x 20 pixels, aspect ratio kept, then placed in the 28 x 28 frame with its centre of mass at
+    the centre), applied to a batch of one-channel grid inputs ``[N, 1, H, W]``.
+
+    Ink is each pixel's distance from the image's background, its median value (a few strokes on a
+    uniform ground, dark on light as ShapeGridWorld draws them or light on dark as MNIST: the
+    inputs are normalised affinely, so either sign may come). Pixels with at
+    least ``1/10`` of the image's brightest ink span the bounding box; its longer side ``e`` (in
+    pixels, ``max - min + 1``) is scaled by ``s = box * H / 28 / e``; each pixel's ink is splatted
+    bilinearly to ``s * (p - c) + (W - 1) / 2`` (``c`` the ink's centre of mass), so ink is neither
+    lost nor smeared whatever ``s``, then capped at the strongest input ink, and drawn back on the
+    background with the ink's sign. An image without ink comes back as it is. Deterministic; no
+    parameters.
+    """
+
+    def __init__(self, box: float = 20.0):
+        super().__init__()
+        self.box = float(box)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        n, _, h, w = x.shape
+        flat = x.reshape(n, h * w)
+        ground = flat.median(1, keepdim=True).values
+        ink = (flat - ground).abs()
+        sign = torch.where((flat - ground).sum(1, keepdim=True) < 0, -1.0, 1.0).to(x.dtype)
+        top = ink.amax(1, keepdim=True)
+        mass = ink.sum(1, keepdim=True).clamp_min(1e-12)
+        ys, xs = torch.meshgrid(torch.arange(h, dtype=x.dtype, device=x.device),
+                                torch.arange(w, dtype=x.dtype, device=x.device), indexing="ij")
+        xs, ys = xs.reshape(1, -1), ys.reshape(1, -1)
+        lit = ink >= 0.1 * top
+        big = torch.tensor(float(max(h, w) + 1), dtype=x.dtype, device=x.device)
+        extent = torch.maximum(
+            torch.where(lit, xs, -big).amax(1, keepdim=True) - torch.where(lit, xs, big).amin(1, keepdim=True),
+            torch.where(lit, ys, -big).amax(1, keepdim=True) - torch.where(lit, ys, big).amin(1, keepdim=True)) + 1
+        scale = self.box * h / 28.0 / extent.clamp_min(1.0)
+        u = scale * (xs - (ink * xs).sum(1, keepdim=True) / mass) + (w - 1) / 2
+        v = scale * (ys - (ink * ys).sum(1, keepdim=True) / mass) + (h - 1) / 2
+        u0, v0 = torch.floor(u), torch.floor(v)
+        fu, fv = u - u0, v - v0
+        out = torch.zeros(n, h * w, dtype=x.dtype, device=x.device)
+        for du, dv, wt in ((0, 0, (1 - fu) * (1 - fv)), (1, 0, fu * (1 - fv)), (0, 1, (1 - fu) * fv), (1, 1, fu * fv)):
+            uu, vv = u0 + du, v0 + dv
+            inside = (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
+            idx = torch.where(inside, vv * w + uu, torch.zeros_like(uu)).long()
+            out.scatter_add_(1, idx, torch.where(inside, wt * ink, torch.zeros_like(ink)))
+        framed = (ground + sign * torch.minimum(out, top)).reshape(n, 1, h, w)
+        return torch.where(top.reshape(n, 1, 1, 1) > 0, framed, x)
+
+
 def _compact(num_classes: int, input_size: int, widths: tuple[int, int, int] = (16, 32, 64)) -> nn.Module:
     """conv(w1)-pool-conv(w2)-pool-FC(w3)-FC(C), 3x3 convolutions padded to keep the side."""
     w1, w2, w3 = widths
@@ -117,6 +173,11 @@ def _two_conv(hidden: int, num_classes: int, input_size: int) -> nn.Module:
     return nn.Sequential(*features, *head)
 
 
+def _framed(num_classes: int, input_size: int) -> nn.Module:
+    """compact behind :class:`MnistFrame` (its layers numbered from 1: MnistFrame is layer 0)."""
+    return nn.Sequential(MnistFrame(), *_compact(num_classes, input_size))
+
+
 class Arch(NamedTuple):
     """A flatnet architecture: the smallest input side its layers take and its builder."""
 
@@ -126,6 +187,7 @@ class Arch(NamedTuple):
 
 # the one table of flatnet architectures (train.FlatnetModule reads its names from here)
 ARCHS: dict[str, Arch] = {"compact": Arch(8, _compact), "compact-half": Arch(8, partial(_compact, widths=(8, 16, 32))),
+                          "compact-framed": Arch(8, _framed),
                           "flatnetlite": Arch(6, partial(_two_conv, 512)),
                           "flatnet": Arch(6, partial(_two_conv, 2048))}
 

@@ -89,7 +89,8 @@ def bench_model(name: str, device: str, precision: str, n: int, tmp: str) -> dic
 
 
 def bench_flatnet_states(tmp: str, n: int = 512) -> list[dict]:
-    """States per second of the flatnet state path for single networks and ensembles of three."""
+    """States per second of the flatnet state path for single networks (compact, compact-half,
+    compact-framed: compact behind MnistFrame) and ensembles of three."""
     from pathlib import Path
 
     from flatplay.envs import make_core
@@ -99,7 +100,9 @@ def bench_flatnet_states(tmp: str, n: int = 512) -> list[dict]:
     states = core.reset(np.random.default_rng(0), n)
     files = {arch: [random_flatnet(Path(tmp) / f"{arch}{k}.safetensors", arch, k) for k in range(3)]
              for arch in ("compact", "compact-half")}
+    files["compact-framed"] = [random_flatnet(Path(tmp) / "compact-framed0.safetensors", "compact-framed", 0)]
     specs = {"compact": files["compact"][0], "compact-half": files["compact-half"][0],
+             "compact-framed": files["compact-framed"][0],
              "3 x compact-half": "ensemble:" + ",".join(files["compact-half"]),
              "3 x compact": "ensemble:" + ",".join(files["compact"])}
     rows, base = [], None
@@ -124,7 +127,7 @@ def main(argv=None) -> int:
     p.add_argument("--tiny", action="store_true",
                    help="2 images, the compact flatnet and a 2-layer CLIP at 224 px (also FLATPLAY_BENCH_TINY=1)")
     p.add_argument("--flatnets", action="store_true",
-                   help="only the flatnet state-path comparison: compact vs compact-half vs ensembles of three")
+                   help="only the flatnet state-path comparison: compact vs compact-half, compact-framed and ensembles of three")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     import tempfile
