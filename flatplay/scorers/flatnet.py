@@ -114,8 +114,10 @@ class MnistFrame(nn.Module):
     pixels, ``max - min + 1``) is scaled by ``s = box * H / 28 / e``; each pixel's ink is splatted
     bilinearly to ``s * (p - c) + (W - 1) / 2`` (``c`` the ink's centre of mass), so ink is neither
     lost nor smeared whatever ``s``, then capped at the strongest input ink, and drawn back on the
-    background with the ink's sign. An image without ink comes back as it is. Deterministic; no
-    parameters.
+    background with the ink's sign. Only inked pixels move (the ``topk`` of each row: one per lit
+    cell of a grid input, 20 of 784), so on the state path the frame and compact together take
+    about 1.2x compact's time (``tests/bench/scorers.py --flatnets``). An image without ink comes
+    back as it is. Deterministic; no parameters.
     """
 
     def __init__(self, box: float = 20.0):
