@@ -127,6 +127,10 @@ def test_datamodule_adds_stray_digits_after_the_scrambled_ones(tmp_path):
     assert int(labelled.sum()) == 32 and (target[46:].max(1).values < 0.95).all()  # every stray copy is softened
     with pytest.raises(Exception, match="stray_size must be >= 0"):
         DigitsGridDataModule(stray_size=-1)
+    with pytest.raises(Exception, match="stray_ramp must be a number > 0 or null"):
+        DigitsGridDataModule(stray_ramp=0)
+    with pytest.raises(Exception, match="scramble_ramp must be a number > 0 or null"):
+        DigitsGridDataModule(scramble_ramp="far")
 
 
 def test_graded_fractions_weigh_each_moved_cell_by_its_distance_from_the_strokes():

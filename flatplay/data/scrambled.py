@@ -13,7 +13,8 @@ it lands from the cells that stayed, ``min(1, (d - 1) / ramp)`` for Euclidean di
 cells, instead of fully wherever it lands. A dot put back beside the strokes then costs nothing and
 one parked in a far corner the most, so the target rises all the way as a stray dot comes home:
 the slope a planner that moves one dot at a time can climb (free play's stray dots sit at their
-random start, where every move of up to 7 cells looked no better to the ungraded model).
+random start, where every move of up to 7 cells looked no better to the ungraded model). Measured
+in free play, it did not help (docs/recognizability.md, "Where the stray dots come from").
 """
 
 from __future__ import annotations

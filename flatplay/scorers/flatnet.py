@@ -131,9 +131,10 @@ class MnistFrame(nn.Module):
         ink = (flat - ground).abs()
         sign = torch.where((flat - ground).sum(1, keepdim=True) < 0, -1.0, 1.0).to(x.dtype)
         top = ink.amax(1, keepdim=True)
-        # only the inked pixels move (a grid input has one per lit cell: 20 of 784), at most k a row
+        # only the inked pixels move (a grid input has one per lit cell: 20 of 784), at most k a row;
+        # k < h * w, since the median pixel itself has no ink
         k = max(1, int((ink > 0).sum(1).max()))
-        ink, where = ink.topk(k, dim=1) if k < h * w else (ink, torch.arange(h * w, device=x.device).expand(n, -1))
+        ink, where = ink.topk(k, dim=1)
         xs, ys = (where % w).to(x.dtype), torch.div(where, w, rounding_mode="floor").to(x.dtype)
         mass = ink.sum(1, keepdim=True).clamp_min(1e-12)
         lit = ink >= 0.1 * top
