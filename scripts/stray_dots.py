@@ -3,7 +3,8 @@
     python scripts/stray_dots.py runs/demo/seed_* [--scorer SPEC]
 
 For each finished ShapeGridWorld run and each stray cell of its final state (a lit cell no other
-comes within ``STRAY_RADIUS`` = 3 cells of, Chebyshev: ``ShapeGridCore.stray_cells``' rule):
+comes within ``STRAY_RADIUS`` = 3 cells of, Chebyshev: ``ShapeGridCore.stray_objects``, the cells
+that ``stray_cells`` counts):
 
 * its history: how many of its turns moved it, how many of them the env rejected (a move off the
   grid or onto a lit cell leaves it where it is), and whether it still sits at its random start;
@@ -24,19 +25,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from flatplay import judges, runs  # noqa: E402
-from flatplay.envs.shapegrid import STRAY_RADIUS  # noqa: E402
 from flatplay.errors import OneLineArgumentParser, check, script_main  # noqa: E402
+from flatplay.rewards.entropy import softmax  # noqa: E402
 from flatplay.scorers import load_scorer  # noqa: E402
 from flatplay.scorers.base import states_logits  # noqa: E402
 
 BANDS = ((1, 1), (2, 3), (4, 6), (7, 10), (11, 10_000))  # Chebyshev distance to the nearest other lit cell
-
-
-def stray_objects(cells: np.ndarray, radius: int = STRAY_RADIUS) -> list[int]:
-    """Indices of the objects of ``cells [n, 2]`` that no other object comes within ``radius`` of."""
-    d = np.abs(cells[:, None, :] - cells[None, :, :]).max(-1)
-    np.fill_diagonal(d, np.iinfo(d.dtype).max)
-    return [int(i) for i in np.flatnonzero(d.min(1) > radius)]
 
 
 def stray_landscape(core, scorer, judge, state: np.ndarray, i: int, category: str) -> dict:
@@ -49,9 +43,7 @@ def stray_landscape(core, scorer, judge, state: np.ndarray, i: int, category: st
     free = grid[~(grid[:, None, :] == others[None]).all(-1).any(1)]
     cand = np.repeat(np.asarray(state, dtype=np.float64)[None], len(free), 0)
     cand[:, 2 * i], cand[:, 2 * i + 1] = free[:, 0], free[:, 1]
-    z = states_logits(scorer, core, cand).astype(np.float64)
-    p = np.exp(z - z.max(1, keepdims=True))
-    p = (p / p.sum(1, keepdims=True))[:, scorer.categories.index(category)]
+    p = softmax(states_logits(scorer, core, cand).astype(np.float64))[:, scorer.categories.index(category)]
     dist = np.abs(free[:, None, :] - others[None]).max(-1).min(1)
     agreed = judge.judge(cand).recognizes([category] * len(cand))
     here = int(np.flatnonzero((free == cells[i]).all(1))[0])
@@ -78,9 +70,9 @@ def stray_report(run_dir: str, scorer_spec: str | None = None) -> list[dict]:
     category = scorer.categories[int(np.argmax(z))]
     cells = core.cells(states)
     out = []
-    for i in stray_objects(cells[-1]):
+    for i in np.flatnonzero(core.stray_objects(final)):
         turns = np.flatnonzero(states[:-1, -2] == i)
-        out.append({"run": str(run_dir), "object": i, "cell": cells[-1, i].tolist(), "class": category,
+        out.append({"run": str(run_dir), "object": int(i), "cell": cells[-1, i].tolist(), "class": category,
                     "turns": len(turns), "rejected": int((~valid[turns]).sum()),
                     "at_start": bool((cells[-1, i] == cells[0, i]).all()),
                     **stray_landscape(core, scorer, judge, final, i, category)})
@@ -92,11 +84,11 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished ShapeGridWorld run directories")
     parser.add_argument("--scorer", default=None, help="reward model to read the landscape with (default: the run's)")
     args = parser.parse_args(argv)
+    reports = [(run, stray_report(run, args.scorer)) for run in args.runs]  # every run read before any line
     print("| run | object: cell | turns (rejected) | at its start | class: p there | p by distance: mean / max (cells)"
           " | cells where the judge agrees (mean p there) |")
     print("|---|---|---|---|---|---|---|")
-    for run in args.runs:
-        records = stray_report(run, args.scorer)
+    for run, records in reports:
         if not records:
             print(f"| {run} | no stray cell | | | | | |")
         for r in records:

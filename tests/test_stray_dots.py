@@ -12,11 +12,13 @@ from plan.freeplay import build, run
 
 
 def test_stray_objects_are_cells_with_no_other_within_three():
-    stray = load_script("scripts/stray_dots.py")
+    core = make_core("shapegrid", n_pixels=6)
     cells = np.array([[5, 5], [8, 5], [5, 8], [20, 20], [24, 20], [0, 27]])
+    state = core.state_from_cells(cells)
     # (5,5)-(8,5) and (5,8) are 3 apart (Chebyshev): neighbours; (20,20)-(24,20) are 4 apart: both stray
-    assert stray.stray_objects(cells) == [3, 4, 5]
-    assert stray.stray_objects(cells, radius=4) == [5]
+    assert np.flatnonzero(core.stray_objects(state)).tolist() == [3, 4, 5]
+    assert np.flatnonzero(core.stray_objects(state, radius=4)).tolist() == [5]
+    assert core.stray_cells(state) == 3 and core.stray_cells(state, radius=4) == 1  # what it counts
 
 
 def test_report_gives_each_stray_its_history_and_a_landscape_over_every_free_cell(tmp_path, capsys):
@@ -31,7 +33,7 @@ def test_report_gives_each_stray_its_history_and_a_landscape_over_every_free_cel
         states, valid = d["states"], d["valid"]
     core = make_core("shapegrid")
     cells = core.cells(states)
-    assert [r["object"] for r in records] == stray.stray_objects(cells[-1]) and records  # a random start has strays
+    assert [r["object"] for r in records] == np.flatnonzero(core.stray_objects(states[-1])).tolist() and records
     for r in records:
         i = r["object"]
         turns = np.flatnonzero(states[:-1, -2] == i)              # round robin: steps i and i + 20

@@ -531,6 +531,11 @@ class ShapeGridCore(EnvCore):
         5 % of the lit cells of registered MNIST digits (``true_creations``, held-out split) are stray
         (1.0 per digit) and 35 % of a random arrangement's (7.1); radius 2 would call half of a digit's
         cells stray (51 %, random 58 %), radius 4 hardly any digit cell but fewer random ones (0.2 %, 19 %). tests/test_section35.py pins counts on hand-made states."""
+        return self.stray_objects(states, radius).sum(-1).astype(np.int64)
+
+    def stray_objects(self, states: np.ndarray, radius: int = STRAY_RADIUS) -> np.ndarray:
+        """``bool [..., n]``: which objects of ``states [..., D]`` are the stray cells that
+        :meth:`stray_cells` counts (of pixels sharing a cell, only the first)."""
         if not (isinstance(radius, (int, np.integer)) and not isinstance(radius, bool) and radius >= 1):
             _fail(f"stray_cells: radius must be an integer >= 1, got {radius!r}")
         cells = self.cells(states)                                         # [..., n, 2]
@@ -538,7 +543,7 @@ class ShapeGridCore(EnvCore):
         same = d == 0
         nearest = np.where(same, np.iinfo(np.int64).max, d).min(-1)        # nearest other lit cell
         first = ~np.tril(same, k=-1).any(-1)                               # one pixel per lit cell
-        return ((nearest > int(radius)) & first).sum(-1).astype(np.int64)
+        return (nearest > int(radius)) & first
 
     def observed(self, states: np.ndarray) -> np.ndarray:
         """What the image depends on, canonically ordered: the sorted cell ids (and their grey values),
