@@ -5,11 +5,12 @@ The pictures are made here: large antialiased digits drawn with two fonts matplo
 (DejaVu Sans and Serif), 300 x 400 px, black on white and white on black, and scikit-learn digits
 upscaled to 256 px on a 300 x 400 canvas (a "scan" of the training source).
 
-Measured with builtin:digits trained on MNIST (issue 21; the numbers the thresholds below leave room
-around): fonts x polarities, top class right for 24 of 40 once registered with MNIST's framing
-(Sans 10/20, Serif 14/20; raw images 14/40; framed to the full height as scikit-learn's digits are,
-8/40). Before issue 21 (the model trained on scikit-learn's digits, full-height framing): 26 of 40,
-raw 8/40; the 359 held-out scikit-learn digits as scans 0.861, registered directly 0.900.
+Measured with builtin:digits trained on MNIST, the framed network of 21 December (issue 21; the
+numbers the thresholds below leave room around): fonts x polarities, top class right for 26 of 40
+once registered with MNIST's framing (Sans 12/20, Serif 14/20; raw images 15/40); the 359 held-out
+scikit-learn digits registered directly 0.616, as scans 0.563. The plain compact MNIST network
+before it: 24 of 40 (raw 14/40, framed to the full height 8/40). Before issue 21 (the model trained
+on scikit-learn's digits, full-height framing): 26 of 40, raw 8/40; scans 0.861, directly 0.900.
 """
 
 import json
@@ -83,8 +84,8 @@ def test_font_digits_read_right_once_registered(font_files):
     raw = score_images("builtin:digits", paths, register=False)
     top = np.array([int(r["top_class"]) for r in result["images"]])
     top_raw = np.array([int(r["top_class"]) for r in raw["images"]])
-    assert (top == truth).sum() > len(truth) // 2          # most of them (measured 24 of 40)
-    assert (top == truth).sum() >= (top_raw == truth).sum() + 8  # raw images: 14 of 40
+    assert (top == truth).sum() > len(truth) // 2          # most of them (measured 26 of 40)
+    assert (top == truth).sum() >= (top_raw == truth).sum() + 8  # raw images: 15 of 40
     assert raw["register"] is None and all(r["registration"] is None for r in raw["images"])
     assert result["register"] == {"env": "shapegrid", "width": 28, "height": 28, "max_objects": 20}
     for r, (_, _, _, dark) in zip(result["images"], font_files):
@@ -109,15 +110,16 @@ def test_a_scan_of_a_training_digit_registers_like_the_training_digit(digits_mod
     for dark in (True, False):
         scans = np.stack([register_to_grid(scan(images[i], dark), grid).image for i in held])
         acc = np.mean(digits_model.logits(scans).argmax(1) == labels[held])
-        assert acc >= acc_direct - 0.08, (dark, acc, acc_direct)  # measured 0.861 vs 0.900 on all 359
+        assert acc >= acc_direct - 0.08, (dark, acc, acc_direct)  # measured 0.563 vs 0.616 on all 359
 
 
 def test_framing_follows_the_models_training_digits(digits_model):
     """A "3" filling 70% of a square picture. builtin:digits trained on MNIST, whose digits sit in a
-    20 x 20 box of their 28 x 28 frame: framed that way (rows 4-23, what `flatplay score` does for
-    it: commands.score.framing) it reads as a "3"; stretched to the full height as scikit-learn's
-    digits are (the framing of the model before issue 21, which then read the unframed "3" as a "1")
-    it does not."""
+    20 x 20 box of their 28 x 28 frame, so `flatplay score` frames a picture that way for it (rows
+    4-23: commands.score.framing). Its network frames the grid itself (arch compact-framed:
+    flatnet.MnistFrame scales the ink's bounding box to 20 of 28 pixels), so the "3" reads as a "3"
+    however it was registered: at its own size, MNIST's box, or stretched to the full height as
+    scikit-learn's digits are (which the plain compact network before it read as an "8", p(3) 0.10)."""
     from flatplay.commands.score import framing
     from flatplay.registration import MNIST_FILL
 
@@ -132,12 +134,13 @@ def test_framing_follows_the_models_training_digits(digits_model):
     full = register(three, max_objects=20, fit=True)
     mnist = register(three, max_objects=20, fit=MNIST_FILL)
     assert framing(digits_model.meta) == MNIST_FILL
+    assert digits_model.meta["architecture"]["arch"] == "compact-framed"
     assert whole.cells[:, 1].max() - whole.cells[:, 1].min() + 1 <= 17
     assert full.cells[:, 1].min() == 0 and full.cells[:, 1].max() == 27  # the full height
     assert mnist.cells[:, 1].min() >= 3 and mnist.cells[:, 1].max() <= 24  # MNIST's 20-row box
-    p_full, p_mnist = (softmax(digits_model.logits(to_image(r, grid)[None]))[0] for r in (full, mnist))
-    assert np.argmax(p_mnist) == 3 and p_mnist[3] > 0.3       # measured 0.59
-    assert np.argmax(p_full) != 3 and p_full[3] < 0.3         # measured 0.10 (its top: "8", 0.10)
+    for r in (whole, full, mnist):  # measured p(3) 0.946, 0.958, 0.837
+        p = softmax(digits_model.logits(to_image(r, grid)[None]))[0]
+        assert np.argmax(p) == 3 and p[3] > 0.6
 
 
 def softmax(z):

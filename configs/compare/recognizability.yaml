@@ -15,7 +15,7 @@ envs:
     overrides: {}
     models:
       - id: regularized
-        label: "builtin:digits (regularized)"   # lambda 0.4, R 3000 random + 3000 scrambled digits
+        label: "builtin:digits (regularized)"   # compact-framed, lambda 0.4, R 6000 random + 3000 scrambled digits
         scorer: builtin:digits
       - id: unregularized
         label: "unregularized"                  # lambda 0, no random or scrambled data
