@@ -26,6 +26,9 @@
 #   10 (10), the frame alone 9 (11), R 6000 alone 6 (12), R 10000 with the frame 8 (9).
 # Made by scripts/make_builtin.sh (which rebuilds it and compares it byte for byte with the shipped file):
 #   flatplay train --config configs/train/digits_builtin.yaml
+# Measured (`bash scripts/make_builtin.sh --install digits`, AMD EPYC, 21 December): 121 s wall on one
+# core; held out accuracy 0.901, TP entropy 0.529, FP entropy 0.993, FP top prob 0.130. Free play at
+# the demo settings, judged: 7 agreed / 2 fooled on seeds 0-9, 39 / 12 on seeds 0-59.
 # Deterministic: one seed for every generator (seed_everything, workers included; the DataModule's
 # shuffling generator uses data.seed), deterministic algorithms (trainer.deterministic) and one torch
 # thread (threads; CPU sums split by thread, so 1 vs 2 threads gave different weights).

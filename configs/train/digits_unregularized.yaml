@@ -2,7 +2,8 @@
 # docs/recognizability.md): configs/train/digits_builtin.yaml with the entropy penalty (3.2) off
 # (kappa = lambda = 0) and no extra training data (random_size 0: no uniform-labelled random
 # arrangements, scrambled_size 0: no scrambled digits with soft targets). Everything else is the same:
-# the compact flatnet behind MNIST's frame (arch compact-framed), the first 10,000 MNIST training images (../shared/data/mnist) registered to the
+# the compact flatnet behind MNIST's frame (arch compact-framed), the first 10,000 MNIST training
+# images (../shared/data/mnist) registered to the
 # default ShapeGridWorld, held out the MNIST test set, 12 epochs, seed 0, one torch thread,
 # deterministic. So the study compares exactly what regularization adds. Not shipped: scripts/recognizability_study.sh trains it into runs/recognizability/ and exports
 #   flatplay train --config configs/train/digits_unregularized.yaml
