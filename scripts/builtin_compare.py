@@ -120,6 +120,10 @@ def diff(new_path: str, old_path: str) -> tuple[str | None, dict[str, dict[str, 
     if render.get("env") not in IMAGE_SETS:
         print(f"builtin: {new_path} differs from {old_path} (no render spec to compare outputs on)")
         return render.get("env"), None
+    if list(new.categories) != list(old.categories):
+        print(f"builtin: {new_path} differs from {old_path} (categories {list(new.categories)} vs "
+              f"{list(old.categories)}: no outputs to compare)")
+        return render.get("env"), None
     core = make_core(render["env"], **render.get("params", {}))
     sets, probs = IMAGE_SETS[render["env"]](core, old.meta)
     same_arch = new.meta.get("architecture") == old.meta.get("architecture")
@@ -191,7 +195,9 @@ def verdict(identical: bool, same_build: bool, numbers: dict | None, bounds: dic
         return True, "identical"
     if same_build:
         return False, "differs on the CPU and versions it was built with, where it is promised byte for byte"
-    if not bounds or not numbers:
+    if not numbers:
+        return False, "differs, and its outputs cannot be compared with the shipped file's"
+    if not bounds:
         return False, "differs, and no cross-CPU bound is recorded for it"
     failed = []
     lab, rnd = numbers.get("labelled", {}), numbers.get("random", {})

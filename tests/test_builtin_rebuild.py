@@ -120,6 +120,22 @@ def test_a_rebuild_passes_byte_identical_anywhere_and_within_the_bound_only_on_a
         ok, why = verdict(False, False, numbers, BOUNDS)
         assert not ok and word in why, (part, key)
     assert not verdict(False, False, CLOSE, None)[0]  # no bound recorded: no promise to keep
+    ok, why = verdict(False, False, None, BOUNDS)  # outputs not comparable (other categories)
+    assert not ok and "cannot be compared" in why
+
+
+def test_a_rebuild_with_other_categories_is_reported_not_compared(tmp_path, capsys):
+    """A rebuild whose categories differ from the shipped file's (a figure added to the library, a
+    digit dropped) is reported in one line, with no numbers, so the check fails it instead of
+    crashing on probabilities of different widths."""
+    from helpers_clip import make_tiny_flatnet_export
+
+    old = make_tiny_flatnet_export(tmp_path / "old.safetensors")
+    new = make_tiny_flatnet_export(tmp_path / "new.safetensors", categories=tuple("012345678"))
+    env, numbers = builtin_compare.diff(str(new), str(old))
+    assert env == "shapegrid" and numbers is None
+    out = capsys.readouterr().out
+    assert "categories" in out and "no outputs to compare" in out and len(out.strip().splitlines()) == 1
 
 
 def test_this_build_names_the_cpu_the_versions_and_the_pins(monkeypatch):
