@@ -4,7 +4,10 @@ Figures live in the package data file ``flatplay/data/files/figures.json`` as se
 ``(x, y, angle, flipped)`` each (the order of :data:`flatplay.envs.geometry.PIECE_NAMES`; angle in
 units of pi). They were designed on a lattice of 1/16 canvas units with every piece at a multiple of
 45 degrees and snapped to exact poses with :func:`flatplay.envs.geometry.pose_from_vertices`; the
-tests check that every figure lies in the canvas and is overlap-free.
+tests check that every figure lies in the canvas and is overlap-free. :func:`lattice_figure` finds
+the pieces' poses for a silhouette drawn on the pieces' own lattice, and ``$FLATPLAY_FIGURES`` names
+another library file for everything that reads the library (training data, the judge, closeness
+targets): ``scripts/lattice_figures.py`` writes one with figures added.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -21,13 +25,31 @@ from flatplay.envs import geometry as geo
 from flatplay.errors import ConfigError
 
 FIGURES_FILE = Path(__file__).parent / "data" / "files" / "figures.json"
+FIGURES_ENV = "FLATPLAY_FIGURES"  # another library file in the same format (e.g. scripts/lattice_figures.py's)
 
 
-@functools.lru_cache(maxsize=1)
+def library_file() -> Path:
+    """The library file in use: ``$FLATPLAY_FIGURES`` when set, else the shipped one."""
+    return Path(os.environ.get(FIGURES_ENV) or FIGURES_FILE)
+
+
+@functools.lru_cache(maxsize=4)
+def _read_library(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"cannot read the figure library {path} ({FIGURES_ENV}): {e}") from None
+    figures = data.get("figures") if isinstance(data, dict) else None
+    if not isinstance(data, dict) or data.get("format") != "flatplay-tangram-figures" or not isinstance(figures, dict) \
+            or not figures or any(np.shape((v or {}).get("poses")) != (7, 4) for v in figures.values()):
+        raise ConfigError(f"{path} is not a flatplay figure library (format flatplay-tangram-figures, "
+                          "figures: name -> {poses: 7 x [x, y, angle, flipped]})")
+    return figures
+
+
 def _library() -> dict[str, Any]:
-    with open(FIGURES_FILE, encoding="utf-8") as f:
-        data = json.load(f)
-    return data["figures"]
+    return _read_library(library_file())
 
 
 def figure_names() -> list[str]:
@@ -349,3 +371,118 @@ def figure_likeness(states: np.ndarray, sigma: float, names: list[str] | None = 
             w = assembly_weight(err, sigma)  # [n, A]
             out[start:start + chunk, f] = np.clip(((w - area[j]) / (1.0 - area[j])).max(1), 0.0, 1.0)
     return out
+
+
+# --- designing figures: exact covers on the tangram lattice -------------------------------------
+# In units of the small triangle's leg (SCALE / sqrt(8)) every piece of the set has integer corners
+# when its edges run along the axes or the diagonals: large triangles legs 2, medium triangle
+# hypotenuse 2, small triangles legs 1, the square side 1, the parallelogram sides 1 and sqrt(2).
+# A silhouette of area 8 whose corners are lattice points and whose edges run the same ways is then
+# a union of quarter cells (each unit cell cut by both diagonals), and a figure is an exact cover of
+# those quarters by the seven pieces.
+LATTICE_UNIT = geo.SCALE / math.sqrt(8.0)
+_LATTICE_SHAPES = (  # in the order of geo.PIECE_NAMES
+    ((0, 0), (2, 0), (0, 2)), ((0, 0), (2, 0), (0, 2)), ((0, 0), (2, 0), (1, 1)),
+    ((0, 0), (1, 0), (0, 1)), ((0, 0), (1, 0), (0, 1)), ((0, 0), (1, 0), (1, 1), (0, 1)),
+    ((0, 0), (1, 0), (2, 1), (1, 1)))
+
+
+def _lattice_orientations(shape) -> list[np.ndarray]:
+    """The distinct placements of ``shape`` under the 8 symmetries of the square lattice, each moved
+    so its lowest corner coordinates are 0."""
+    seen, out = set(), []
+    for flip in (1, -1):
+        for turns in range(4):
+            pts = np.array(shape, dtype=np.int64) * np.array([flip, 1])
+            for _ in range(turns):
+                pts = np.stack([-pts[:, 1], pts[:, 0]], axis=1)
+            pts = pts - pts.min(axis=0)
+            key = frozenset(map(tuple, pts.tolist()))
+            if key not in seen:
+                seen.add(key)
+                out.append(pts)
+    return out
+
+
+def _inside(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``[n]`` whether each point lies inside ``polygon`` (even-odd rule; no point here lies on an edge)."""
+    x, y = points[:, 0], points[:, 1]
+    inside = np.zeros(len(points), dtype=bool)
+    for (x1, y1), (x2, y2) in zip(polygon, np.roll(polygon, -1, axis=0)):
+        if y1 == y2:
+            continue
+        crosses = (y1 > y) != (y2 > y)
+        inside ^= crosses & (x < (x2 - x1) * (y - y1) / (y2 - y1) + x1)
+    return inside
+
+
+def lattice_figure(polygon, centre=(0.5, 0.5)) -> np.ndarray:
+    """The seven poses ``[7, 4]`` (the library's format) of a figure filling ``polygon`` exactly.
+
+    ``polygon`` is the silhouette's corners ``[k, 2]`` in lattice units (the small triangle's leg,
+    :data:`LATTICE_UNIT` canvas units), integers, edges along the axes or the diagonals, area 8 (the
+    seven pieces' area). The cover is found by a depth-first exact-cover search over the polygon's
+    quarter cells (the first cover in a fixed order: deterministic), then placed with the polygon's
+    vertex mean at ``centre`` and snapped to exact poses (:func:`flatplay.envs.geometry.pose_from_vertices`);
+    a cover with the parallelogram mirrored (which the default env, unable to flip, cannot build) is
+    mirrored as a whole, so every pose has ``flipped`` 0 (the judge reads a figure and its mirror
+    image alike).
+    Raises ConfigError if the polygon is not on the lattice, has another area, or has no cover.
+    """
+    poly = np.asarray(polygon, dtype=np.float64)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+        raise ConfigError(f"a silhouette is a list of at least 3 [x, y] corners, got {np.asarray(polygon).tolist()}")
+    if not np.allclose(poly, np.round(poly)):
+        raise ConfigError(f"silhouette corners must be integers (lattice units), got {poly.tolist()}")
+    edges = np.roll(poly, -1, axis=0) - poly
+    if not np.all((edges[:, 0] == 0) | (edges[:, 1] == 0) | (np.abs(edges[:, 0]) == np.abs(edges[:, 1]))):
+        raise ConfigError("silhouette edges must run along the axes or the diagonals of the lattice")
+    area = float(geo.polygon_areas(poly))
+    if abs(area - 8.0) > 1e-9:
+        raise ConfigError(f"a silhouette of the seven pieces has area 8 (lattice units), got {area:g}")
+    low = poly.min(axis=0)
+    poly = poly - low
+    width, height = (int(v) for v in poly.max(axis=0))
+    cells = np.stack(np.meshgrid(np.arange(width), np.arange(height), indexing="ij"), -1).reshape(-1, 1, 2) + 0.5
+    quarters = (cells + np.array([[0, -1], [1, 0], [0, 1], [-1, 0]]) / 3.0).reshape(-1, 2)  # S, E, N, W
+    target = _inside(poly, quarters)
+    placements = []  # per piece: (quarter set, corners)
+    for shape in _LATTICE_SHAPES:
+        options = []
+        for pts in _lattice_orientations(shape):
+            span = pts.max(axis=0)
+            for dx in range(width - span[0] + 1):
+                for dy in range(height - span[1] + 1):
+                    corners = pts + (dx, dy)
+                    covered = _inside(corners.astype(np.float64), quarters)
+                    if not (covered & ~target).any():
+                        options.append((frozenset(np.flatnonzero(covered).tolist()), corners))
+        placements.append(options)
+    by_quarter: dict[int, list[tuple[int, frozenset, np.ndarray]]] = {}
+    for piece, options in enumerate(placements):
+        for covered, corners in options:
+            for q in covered:
+                by_quarter.setdefault(q, []).append((piece, covered, corners))
+    chosen: dict[int, np.ndarray] = {}
+
+    def cover(free: frozenset) -> bool:
+        if not free:
+            return True
+        q = min(free)
+        for piece, covered, corners in by_quarter.get(q, ()):
+            # twins fill their slots in order, so each cover is found once
+            if piece in chosen or (piece in (1, 4) and piece - 1 not in chosen) or not covered <= free:
+                continue
+            chosen[piece] = corners
+            if cover(free - covered):
+                return True
+            del chosen[piece]
+        return False
+
+    if not cover(frozenset(np.flatnonzero(target).tolist())):
+        raise ConfigError(f"the seven pieces cannot fill the silhouette {np.asarray(polygon).tolist()} on the lattice")
+    corners = {p: (c - poly.mean(axis=0)) * LATTICE_UNIT for p, c in chosen.items()}
+    poses = np.stack([geo.pose_from_vertices(p, np.asarray(centre) + corners[p]) for p in range(7)])
+    if poses[6, 3]:  # a mirrored parallelogram, which the default env cannot make: mirror the figure
+        poses = np.stack([geo.pose_from_vertices(p, np.asarray(centre) + corners[p] * (-1.0, 1.0)) for p in range(7)])
+    return poses

@@ -1,5 +1,6 @@
 """The Tangram figure library (flatplay/data/files/figures.json) and the gallery command."""
 
+import json
 import subprocess
 import sys
 
@@ -196,3 +197,77 @@ def test_the_tangram_diagnosis_script_refuses_bad_input_in_one_line(tmp_path, ca
         assert module.main(argv) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("tangram_diagnosis.py: error: "), (argv, err)
+
+
+# --- designing figures on the pieces' lattice (issue 20: more figures in the library) ----------------
+LATTICE_SHAPES = {"triangle": [(0, 0), (4, 0), (0, 4)], "rectangle": [(0, 0), (4, 0), (4, 2), (0, 2)],
+                  "arrow": [(1, 0), (3, 0), (3, 2), (4, 2), (2, 4), (0, 2), (1, 2)]}
+
+
+@pytest.mark.parametrize("name", sorted(LATTICE_SHAPES))
+def test_a_lattice_silhouette_is_filled_exactly_by_the_seven_pieces(name):
+    from flatplay.figures import LATTICE_UNIT, lattice_figure
+    from flatplay.judges.tangram import SilhouetteJudge
+
+    poly = np.array(LATTICE_SHAPES[name], dtype=float)
+    poses = lattice_figure(poly)
+    core = TangramCore()
+    state = np.zeros(30)
+    state[:28] = poses.reshape(-1)
+    state[28] = core.movable[0]
+    assert_legal(core, state[None])  # in the canvas, no overlap
+    assert (poses[:, 3] == 0).all()  # reachable without flipping
+    # every piece lies inside the silhouette, and together they cover its area 8 (lattice units)
+    corners = geo.piece_vertices(poses)[geo.REAL_VERTEX]
+    rel = (corners - 0.5) / LATTICE_UNIT + poly.mean(0)
+    mirrored = rel * (-1, 1) + (2 * poly.mean(0)[0], 0)
+    inside = [cv2.pointPolygonTest(poly.astype(np.float32), tuple(map(float, p)), True) >= -1e-6 for p in rel]
+    inside_m = [cv2.pointPolygonTest(poly.astype(np.float32), tuple(map(float, p)), True) >= -1e-6 for p in mirrored]
+    assert all(inside) or all(inside_m)  # the figure, or its mirror image (see lattice_figure)
+    assert geo.polygon_areas(geo.piece_vertices(poses)).sum() / LATTICE_UNIT ** 2 == pytest.approx(8.0)
+    # the judge, given the silhouette as its only figure, sees it exactly
+    judge = SilhouetteJudge(core, figures=["square"])
+    judge._build([geo.piece_vertices(poses)])
+    assert judge.scores(state[None])[0, 0] > 0.95
+
+
+def test_lattice_silhouettes_that_cannot_be_filled_say_why_in_one_line():
+    from flatplay.figures import lattice_figure
+
+    for poly, word in [([(0, 0), (8, 0), (8, 1), (0, 1)], "cannot fill"),  # too thin for a large triangle
+                       ([(0, 0), (4, 0), (0, 3)], "diagonals"), ([(0, 0), (2, 0), (2, 2), (0, 2)], "area 8"),
+                       ([(0, 0), (4.5, 0), (0, 4)], "integers"), ([(0, 0), (1, 1)], "at least 3")]:
+        with pytest.raises(ConfigError, match=word):
+            lattice_figure(poly)
+
+
+def test_lattice_figures_script_writes_a_library_that_everything_reads(tmp_path, monkeypatch):
+    """scripts/lattice_figures.py appends solved figures to a copy of the library (never the shipped
+    file); FLATPLAY_FIGURES makes the library, its states and the judge's categories follow it."""
+    from flatplay import figures as F
+    from flatplay.judges.tangram import SilhouetteJudge
+
+    out = tmp_path / "lib.json"
+    shipped = F.FIGURES_FILE.read_bytes()
+    run = subprocess.run([sys.executable, "scripts/lattice_figures.py", "--out", str(out), "triangle",
+                          "hexagon=0,1 1,0 4,0 5,1 4,2 1,2"], capture_output=True, text=True, cwd=F.FIGURES_FILE.parents[3])
+    assert run.returncode == 0, run.stderr
+    assert F.FIGURES_FILE.read_bytes() == shipped
+    monkeypatch.setenv(F.FIGURES_ENV, str(out))
+    names = F.figure_names()
+    assert names[-2:] == ["triangle", "hexagon"] and len(names) == len(json.loads(shipped)["figures"]) + 2
+    core = TangramCore()
+    for name in ("triangle", "hexagon"):
+        assert_legal(core, F.figure_state(name, core)[None])
+    judge = SilhouetteJudge(core)
+    assert judge.categories[-2:] == ["triangle", "hexagon"]
+    scores = judge.scores(np.stack([F.figure_state(n, core) for n in ("triangle", "hexagon")]))
+    assert list(np.argmax(scores, 1)) == [len(names) - 2, len(names) - 1] and scores.max(1).min() > 0.95
+    for args, word in [(["nope"], "one of"), (["a=0,0 8,0 8,1 0,1"], "cannot fill"), (["square=0,0 4,0 0,4"], "already has")]:
+        bad = subprocess.run([sys.executable, "scripts/lattice_figures.py", "--out", str(tmp_path / "x.json"), *args],
+                             capture_output=True, text=True, cwd=F.FIGURES_FILE.parents[3])
+        assert bad.returncode == 2 and word in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+        assert not (tmp_path / "x.json").exists()
+    monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / "missing.json"))
+    with pytest.raises(ConfigError, match="cannot read the figure library"):
+        F.figure_names()
