@@ -42,7 +42,7 @@ def _read_library(path: Path) -> dict[str, Any]:
         raise ConfigError(f"cannot read the figure library {path} ({FIGURES_ENV}): {e}") from None
     figures = data.get("figures") if isinstance(data, dict) else None
     if not isinstance(data, dict) or data.get("format") != "flatplay-tangram-figures" or not isinstance(figures, dict) \
-            or not figures or any(np.shape((v or {}).get("poses")) != (7, 4) for v in figures.values()):
+            or not figures or any(not isinstance(v, dict) or np.shape(v.get("poses")) != (7, 4) for v in figures.values()):
         raise ConfigError(f"{path} is not a flatplay figure library (format flatplay-tangram-figures, "
                           "figures: name -> {poses: 7 x [x, y, angle, flipped]})")
     return figures

@@ -271,3 +271,9 @@ def test_lattice_figures_script_writes_a_library_that_everything_reads(tmp_path,
     monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / "missing.json"))
     with pytest.raises(ConfigError, match="cannot read the figure library"):
         F.figure_names()
+    for i, bad in enumerate([{"format": "flatplay-tangram-figures", "figures": {"a": [1, 2]}}, {"figures": {}},
+                             {"format": "flatplay-tangram-figures", "figures": {"a": {"poses": [[0, 0, 0]]}}}]):
+        (tmp_path / f"bad{i}.json").write_text(json.dumps(bad))
+        monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / f"bad{i}.json"))
+        with pytest.raises(ConfigError, match="is not a flatplay figure library"):
+            F.figure_names()
