@@ -34,7 +34,9 @@ def library_file() -> Path:
 
 
 @functools.lru_cache(maxsize=4)
-def _read_library(path: Path) -> dict[str, Any]:
+def read_library(path: Path) -> dict[str, Any]:
+    """The figures (name -> entry) of the library file ``path``; one ConfigError line if it cannot
+    be read or is no figure library."""
     try:
         with open(path, encoding="utf-8") as f:
             data = json.load(f)
@@ -49,7 +51,7 @@ def _read_library(path: Path) -> dict[str, Any]:
 
 
 def _library() -> dict[str, Any]:
-    return _read_library(library_file())
+    return read_library(library_file())
 
 
 def figure_names() -> list[str]:

@@ -80,7 +80,7 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--library", help="the library to extend (default: the one in use)")
     args = parser.parse_args(argv)
     source = Path(args.library) if args.library else F.library_file()
-    F._read_library(source)  # one line if it is no library
+    F.read_library(source)  # one line if it is no library
     library = json.loads(source.read_text(encoding="utf-8"))
     out = build(library, args.figures)
     atomic.write_json(args.out, out)
