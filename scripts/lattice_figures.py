@@ -1,7 +1,7 @@
 """Write a Tangram figure library with figures added, each solved on the pieces' lattice.
 
     python scripts/lattice_figures.py --out runs/figures16.json triangle rectangle parallelogram trapezoid arrow
-    python scripts/lattice_figures.py --out my_library.json 'kite=0,0 2,-2 4,0 2,4'
+    python scripts/lattice_figures.py --out my_library.json 'hexagon=0,1 1,0 4,0 5,1 4,2 1,2'
     FLATPLAY_FIGURES=runs/figures16.json flatplay gallery --out runs/figures16.png
 
 Each figure is a silhouette: a name from SHAPES below, or ``NAME=X,Y X,Y ...`` with the corners in
