@@ -448,9 +448,11 @@ def lattice_figure(polygon, centre=(0.5, 0.5)) -> np.ndarray:
     cells = np.stack(np.meshgrid(np.arange(width), np.arange(height), indexing="ij"), -1).reshape(-1, 1, 2) + 0.5
     quarters = (cells + np.array([[0, -1], [1, 0], [0, 1], [-1, 0]]) / 3.0).reshape(-1, 2)  # S, E, N, W
     target = _inside(poly, quarters)
-    placements = []  # per piece: (quarter set, corners)
+    options_of: dict[tuple, list[tuple[frozenset, np.ndarray]]] = {}  # per shape (twins share theirs)
     for shape in _LATTICE_SHAPES:
-        options = []
+        if shape in options_of:
+            continue
+        options = options_of[shape] = []  # (quarter set, corners)
         for pts in _lattice_orientations(shape):
             span = pts.max(axis=0)
             for dx in range(width - span[0] + 1):
@@ -459,7 +461,7 @@ def lattice_figure(polygon, centre=(0.5, 0.5)) -> np.ndarray:
                     covered = _inside(corners.astype(np.float64), quarters)
                     if not (covered & ~target).any():
                         options.append((frozenset(np.flatnonzero(covered).tolist()), corners))
-        placements.append(options)
+    placements = [options_of[shape] for shape in _LATTICE_SHAPES]  # per piece
     by_quarter: dict[int, list[tuple[int, frozenset, np.ndarray]]] = {}
     for piece, options in enumerate(placements):
         for covered, corners in options:
