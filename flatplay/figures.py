@@ -46,7 +46,10 @@ def read_library(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("format") != "flatplay-tangram-figures" or not isinstance(figures, dict) \
             or not figures or any(not isinstance(v, dict) or np.shape(v.get("poses")) != (7, 4) for v in figures.values()):
         raise ConfigError(f"{path} is not a flatplay figure library (format flatplay-tangram-figures, "
-                          "figures: name -> {poses: 7 x [x, y, angle, flipped]})")
+                          "figures: name -> {poses: 7 x [x, y, angle, flipped], category (optional)})")
+    bad = [n for n, v in figures.items() if "category" in v and not (isinstance(v["category"], str) and v["category"])]
+    if bad:
+        raise ConfigError(f"{path}: figure {bad[0]!r} has a category that is not a non-empty string")
     return figures
 
 
@@ -57,6 +60,26 @@ def _library() -> dict[str, Any]:
 def figure_names() -> list[str]:
     """Names of all figures in the library, in file order."""
     return list(_library())
+
+
+def figure_category(name: str) -> str:
+    """The category figure ``name`` shows: its entry's ``category``, or (the shipped library, one
+    figure per category) its own name. Several figures may show one category."""
+    return _entry(name).get("category", name)
+
+
+def figure_categories() -> list[str]:
+    """The library's categories, in the order of their first figure: what the judge and the Tangram
+    reward models name (the shipped library: the figure names)."""
+    return list(dict.fromkeys(v.get("category", n) for n, v in _library().items()))
+
+
+def category_figures(category: str) -> list[str]:
+    """The figures (names, in file order) that show ``category``; one ConfigError line if none does."""
+    names = [n for n, v in _library().items() if v.get("category", n) == category]
+    if not names:
+        raise ConfigError(f"category must be one of {figure_categories()}, got {category!r}")
+    return names
 
 
 def _entry(name: str) -> dict[str, Any]:
@@ -373,6 +396,15 @@ def figure_likeness(states: np.ndarray, sigma: float, names: list[str] | None = 
             w = assembly_weight(err, sigma)  # [n, A]
             out[start:start + chunk, f] = np.clip(((w - area[j]) / (1.0 - area[j])).max(1), 0.0, 1.0)
     return out
+
+
+def category_likeness(states: np.ndarray, sigma: float, categories: list[str] | None = None) -> np.ndarray:
+    """``[N, C]`` :func:`figure_likeness` of each category (default all): the best over its figures."""
+    categories = figure_categories() if categories is None else list(categories)
+    groups = [category_figures(c) for c in categories]
+    like = figure_likeness(states, sigma, [n for g in groups for n in g])
+    ends = np.cumsum([len(g) for g in groups])
+    return np.stack([like[:, e - len(g):e].max(1) for g, e in zip(groups, ends)], 1)
 
 
 # --- designing figures: exact covers on the tangram lattice -------------------------------------

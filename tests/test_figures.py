@@ -277,3 +277,143 @@ def test_lattice_figures_script_writes_a_library_that_everything_reads(tmp_path,
         monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / f"bad{i}.json"))
         with pytest.raises(ConfigError, match="is not a flatplay figure library"):
             F.figure_names()
+
+
+def _library_with_more_houses(tmp_path):
+    """The shipped library plus two more figures of the category "house": the shipped house mirrored
+    and the shipped house turned by a quarter, both moved back into the canvas."""
+    from flatplay import figures as F
+
+    data = json.loads(F.FIGURES_FILE.read_text())
+    house = F.figure_state("house")
+    for name, state in (("house-mirrored", F.mirror_figure(house)), ("house-turned", F.rotate_figure(house, 0.5))):
+        low, high = F.figure_bounds(state)
+        state[:28].reshape(7, 4)[:, :2] += 0.5 - (low + high) / 2
+        assert F.legal(state[None])[0]
+        data["figures"][name] = {"category": "house", "poses": state[:28].reshape(7, 4).tolist()}
+    path = tmp_path / "houses.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_several_figures_of_one_category_are_one_class_everywhere(tmp_path, monkeypatch):
+    """A library with three houses: the categories stay the shipped eleven; the judge scores a category
+    by its best figure; the env's creations and the likeness are labelled by category; training data
+    shares a category's augmentations among its figures."""
+    from flatplay import figures as F
+    from flatplay.judges.tangram import SilhouetteJudge
+    from train.datamodules import ClipRendersDataModule
+
+    shipped = F.figure_names()
+    monkeypatch.setenv(F.FIGURES_ENV, str(_library_with_more_houses(tmp_path)))
+    assert F.figure_categories() == shipped and len(F.figure_names()) == len(shipped) + 2
+    assert F.category_figures("house") == ["house", "house-mirrored", "house-turned"]
+    assert F.figure_category("house-turned") == "house" and F.figure_category("cat") == "cat"
+    with pytest.raises(ConfigError, match="category must be one of"):
+        F.category_figures("house-turned")
+    core = TangramCore()
+    judge = SilhouetteJudge(core)
+    assert judge.categories == shipped and len(judge.figures) == len(shipped) + 2
+    states = np.stack([F.figure_state(n, core) for n in ("house-turned", "cat", "house")])
+    per_figure, per_category = judge.figure_scores(states), judge.scores(states)
+    houses = [judge.figures.index(n) for n in F.category_figures("house")]
+    assert np.array_equal(per_category[:, shipped.index("house")], per_figure[:, houses].max(1))
+    assert per_category[0, shipped.index("house")] > 0.95  # the turned house is a house (its own figure)
+    verdicts = judge.judge(states)
+    assert verdicts.category == ["house", "cat", "house"]
+    _, labels = core.true_creations(np.random.default_rng(0), len(shipped) + 2)
+    assert labels == [F.figure_category(n) for n in F.figure_names()]
+    like = F.category_likeness(states, 0.08)
+    assert like.shape == (3, len(shipped)) and like[0, shipped.index("house")] == pytest.approx(1.0)
+    assert np.allclose(like[:, shipped.index("house")], F.figure_likeness(states, 0.08, F.category_figures("house")).max(1))
+    dm = ClipRendersDataModule(labelled="figures", env="tangram", figure_augmentations=5, image_size=32, seed=0)
+    assert dm.categories == shipped
+    _, labels, _ = dm._figure_states()
+    counts = np.bincount(labels, minlength=len(shipped))
+    assert counts[shipped.index("house")] == 3 * (1 + 2) and counts[shipped.index("cat")] == 1 + 5  # ceil(5 / 3) = 2
+    bad = json.loads(F.FIGURES_FILE.read_text())
+    bad["figures"]["square"]["category"] = ""
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / "bad.json"))
+    with pytest.raises(ConfigError, match="category that is not a non-empty string"):
+        F.figure_names()
+
+
+def _svg(polygons, transform_first=False) -> str:
+    """An SVG like KiloGram's: y down, one polygon per piece (the first one given through a matrix)."""
+    out = ['<?xml version="1.0" encoding="utf-8"?>', '<svg viewBox="0 0 300 300" xmlns="http://www.w3.org/2000/svg">']
+    for i, poly in enumerate(polygons):
+        pts = np.asarray(poly, dtype=np.float64)
+        extra = ""
+        if i == 0 and transform_first:  # written shifted by (-7, 5); the matrix moves it back
+            pts = pts + [-7.0, 5.0]
+            extra = ' transform="matrix(1, 0, 0, 1, 7, -5)"'
+        text = " ".join(f"{x:.6f},{y:.6f}" for x, y in pts)
+        out.append(f'<polygon fill="lightgray" id="{i + 1}" points="{text}"{extra}/>')
+    return "\n".join(out + ["</svg>"])
+
+
+def test_kilogram_figures_script_converts_svgs_and_keeps_what_people_agree_on(tmp_path):
+    """A KiloGram-like folder (SVGs in y-down pixels, names in full.json): the house drawn at 600 px per
+    canvas unit comes back as the shipped house (moved to the canvas centre), its mirror image too
+    (mirrored back whole: the env cannot flip the parallelogram), both in category "house"; a tangram
+    people do not agree on, and a drawing that is no tangram, are left out; bad input is one line."""
+    from flatplay import figures as F
+    from flatplay.judges.tangram import SilhouetteJudge
+
+    house = F.figure_state("house")
+    verts = geo.piece_vertices(house[:28].reshape(7, 4))
+    polys = [verts[p][geo.REAL_VERTEX[p]] * [600.0, -600.0] + [0.0, 600.0] for p in (5, 2, 0, 6, 3, 1, 4)]  # any order
+    root = tmp_path / "kilogram" / "dataset"
+    (root / "tangrams-svg").mkdir(parents=True)
+    (root / "tangrams-svg" / "p-1.svg").write_text(_svg(polys, transform_first=True))
+    (root / "tangrams-svg" / "p-2.svg").write_text(_svg([p * [-1.0, 1.0] + [600.0, 0.0] for p in polys]))
+    (root / "tangrams-svg" / "p-3.svg").write_text(_svg(polys))
+    (root / "tangrams-svg" / "p-4.svg").write_text(_svg(polys[:6]))
+    names = {"p-1": ["a house", "home", "houses", "a barn", "man", "kite", "hat", "a dog", "boat", "tent"],
+             "p-2": ["house"] * 5 + ["boat"] * 5,  # a tie is no agreement
+             "p-3": ["a little house"] * 4 + ["person"] * 6,
+             "p-4": ["house"] * 10}
+    (root / "full.json").write_text(json.dumps({k: [{"whole": n} for n in v] for k, v in names.items()}))
+    out = tmp_path / "lib.json"
+    cwd = F.FIGURES_FILE.parents[3]
+    run = subprocess.run([sys.executable, "scripts/kilogram_figures.py", "--kilogram", str(tmp_path / "kilogram"),
+                          "--out", str(out)], capture_output=True, text=True, cwd=cwd)
+    assert run.returncode == 0, run.stderr
+    assert "2 from KiloGram (house 2)" in run.stdout and "no agreed category 1" in run.stdout \
+        and "not a tangram of the seven pieces 1" in run.stdout, run.stdout
+    lib = F.read_library(out)
+    assert [n for n in lib if n.startswith("house-")] == ["house-p-1", "house-p-3"]
+    assert lib["house-p-1"]["category"] == "house" and "4 of 10 people" in lib["house-p-1"]["description"]
+    got = np.zeros(30)
+    got[:28] = np.reshape(lib["house-p-1"]["poses"], -1)
+    low, high = F.figure_bounds(house)
+    want = house.copy()
+    want[:28].reshape(7, 4)[:, :2] += 0.5 - (low + high) / 2
+
+    def pivots(state):  # the twins (two large, two small triangles) in a fixed order
+        p = state[:28].reshape(7, 4)[:, :2].copy()
+        for twins in ([0, 1], [3, 4]):
+            p[twins] = p[twins][np.lexsort(p[twins].T[::-1])]
+        return p
+
+    assert np.allclose(pivots(got), pivots(want), atol=1e-9)
+    assert F.legal(got[None])[0]
+    judge = SilhouetteJudge(TangramCore())
+    assert judge.scores(got[None])[0].argmax() == judge.categories.index("house")
+    (root / "tangrams-svg" / "p-3.svg").write_text(_svg([p * [-1.0, 1.0] + [600.0, 0.0] for p in polys]))
+    run = subprocess.run([sys.executable, "scripts/kilogram_figures.py", "--kilogram", str(tmp_path / "kilogram"),
+                          "--out", str(out)], capture_output=True, text=True, cwd=cwd)
+    mirrored = F.read_library.__wrapped__(out)["house-p-3"]
+    assert run.returncode == 0 and "mirrored" in mirrored["description"]
+    state = np.zeros(30)
+    state[:28] = np.reshape(mirrored["poses"], -1)
+    assert np.all(state[:28].reshape(7, 4)[:, 3] == 0) and judge.scores(state[None])[0].max() > 0.95
+    for args, word in [(["--kilogram", str(tmp_path / "none")], "is not a folder"),
+                       (["--kilogram", str(tmp_path / "kilogram"), "--only", "cat"], "no KiloGram tangram was named"),
+                       (["--kilogram", str(tmp_path / "kilogram"), "--only", "dog"], "--only names categories"),
+                       (["--kilogram", str(tmp_path / "kilogram"), "--agreement", "2"], "--agreement must be")]:
+        bad = subprocess.run([sys.executable, "scripts/kilogram_figures.py", "--out", str(tmp_path / "x.json"), *args],
+                             capture_output=True, text=True, cwd=cwd)
+        assert bad.returncode == 2 and word in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+        assert not (tmp_path / "x.json").exists()

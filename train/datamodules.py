@@ -34,9 +34,10 @@ from flatplay.data.scrambled import scrambled_digits, stray_digits
 from flatplay.data.splits import split_indices
 from flatplay.envs import make_core
 from flatplay.errors import ConfigError, FlatplayError, check
-from flatplay.figures import (assembly_weight, augment_figure, displace_pieces, figure_bounds, figure_likeness,
-                              figure_names, figure_state, jitter_pieces, legal, mirror_figure, move_group,
-                              nudged_figures, piece_area_fractions, place_figure)
+from flatplay.figures import (assembly_weight, augment_figure, category_figures, category_likeness,
+                              displace_pieces, figure_bounds, figure_categories, figure_state, jitter_pieces,
+                              legal, mirror_figure, move_group, nudged_figures, piece_area_fractions,
+                              place_figure)
 from flatplay.images import read_image
 from flatplay.npz import load_npz
 from flatplay.scorers.base import states_logits
@@ -304,7 +305,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
             of the env table (:func:`flatplay.envs.env_names`).
         random_size: random renders with uniform targets in training.
         image_size: side the renders are resized to (the CLIP model's input size).
-        figure_augmentations: augmented copies per Tangram figure; ``max_shift`` (canvas units)
+        figure_augmentations: augmented copies per Tangram category (shared by its figures when
+            the library has several for one category); ``max_shift`` (canvas units)
             and ``max_rotation`` (units of pi) bound the whole-figure translation and rotation
             (:func:`flatplay.figures.augment_figure`); ``max_shift=None`` places each copy anywhere in
             the canvas instead (:func:`flatplay.figures.place_figure`, uniform over the positions
@@ -437,7 +439,7 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         if lab == "none":
             raise ConfigError("categories must be given when labelled='none'")
         if lab == "figures":
-            return figure_names()
+            return figure_categories()
         if lab == "creations":
             return list(self.core.creation_categories())
         if lab.startswith("folder:"):
@@ -500,27 +502,37 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         return self._render_figures(states, zoom), labels
 
     def _figure_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The library figures and their augmented copies: ``(states [N, D], labels [N], zoom [N])``."""
+        """The library figures and their augmented copies: ``(states [N, D], labels [N], zoom [N])``.
+        A category's ``figure_augmentations`` copies are shared by its figures (each figure gets
+        ``ceil(figure_augmentations / figures of its category)``), so the classes stay balanced."""
         h = self.hparams
         rng = np.random.default_rng(h.seed)
         states, labels, zoom = [], [], []
-        for label, name in enumerate(self.categories):
-            base = np.asarray(figure_state(name, self.core), dtype=np.float64)
-            states.append(base)
-            labels.append(label)
-            zoom.append(1.0)
-            for _ in range(h.figure_augmentations):
-                if h.max_shift is None:
-                    state = place_figure(base, rng, h.max_rotation, mirror=h.mirror, margin=0.25 * h.max_scale)
-                else:
-                    state = mirror_figure(base) if h.mirror and rng.random() < 0.5 else base
-                    state = augment_figure(state, rng, h.max_shift, h.max_rotation)
-                if h.piece_jitter or h.piece_jitter_rotation:
-                    state = jitter_pieces(state, rng, h.piece_jitter, h.piece_jitter_rotation)
-                states.append(state)
+        for label, category in enumerate(self.categories):
+            names = category_figures(category)
+            for name in names:
+                base = np.asarray(figure_state(name, self.core), dtype=np.float64)
+                states.append(base)
                 labels.append(label)
-                zoom.append(rng.uniform(1.0 - h.max_scale, 1.0 + h.max_scale) if h.max_scale else 1.0)
+                zoom.append(1.0)
+                self._augment(base, label, -(-h.figure_augmentations // len(names)), rng, states, labels, zoom)
         return np.stack(states), np.array(labels, dtype=np.int64), np.array(zoom)
+
+    def _augment(self, base: np.ndarray, label: int, copies: int, rng: np.random.Generator, states: list,
+                 labels: list, zoom: list) -> None:
+        """Append ``copies`` augmented copies of the figure ``base`` (see the class docstring)."""
+        h = self.hparams
+        for _ in range(copies):
+            if h.max_shift is None:
+                state = place_figure(base, rng, h.max_rotation, mirror=h.mirror, margin=0.25 * h.max_scale)
+            else:
+                state = mirror_figure(base) if h.mirror and rng.random() < 0.5 else base
+                state = augment_figure(state, rng, h.max_shift, h.max_rotation)
+            if h.piece_jitter or h.piece_jitter_rotation:
+                state = jitter_pieces(state, rng, h.piece_jitter, h.piece_jitter_rotation)
+            states.append(state)
+            labels.append(label)
+            zoom.append(rng.uniform(1.0 - h.max_scale, 1.0 + h.max_scale) if h.max_scale else 1.0)
 
     def _render_figures(self, states: np.ndarray, zoom: np.ndarray, cores: dict | None = None,
                         keep: list | None = None) -> np.ndarray:
@@ -649,9 +661,9 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
 
     def likeness_targets(self, states: np.ndarray) -> np.ndarray:
         """``[n, C]``: ``w * onehot(best) + (1 - w) * uniform`` over the figure classes, ``w = L_best **
-        nudge_power`` with ``L = figure_likeness(states, likeness_sigma)``."""
+        nudge_power`` with ``L = category_likeness(states, likeness_sigma)`` (a category: its best figure)."""
         h = self.hparams
-        likeness = figure_likeness(states, h.likeness_sigma, self.categories)
+        likeness = category_likeness(states, h.likeness_sigma, self.categories)
         w = likeness.max(1) ** h.nudge_power
         targets = np.repeat(((1.0 - w) / len(self.categories))[:, None], len(self.categories), axis=1)
         targets[np.arange(len(states)), likeness.argmax(1)] += w
@@ -663,8 +675,8 @@ class ClipRendersDataModule(SeededShuffle, L.LightningDataModule):
         h = self.hparams
         rng = np.random.default_rng(seed)
         n_fig, n_rand = n // 2, n // 4
-        bases = np.stack([place_figure(figure_state(name, self.core), rng, h.likeness_rotation)
-                          for name in self.categories for _ in range(8)])
+        bases = np.stack([place_figure(figure_state(names[k % len(names)], self.core), rng, h.likeness_rotation)
+                          for names in map(category_figures, self.categories) for k in range(8)])
         _, figs, _ = nudged_figures(bases, rng, n_fig, h.nudge_min_shift, h.likeness_max_shift, h.nudge_max_turn)
         states = np.concatenate([figs, self.core.reset(rng, n_rand),
                                  self._heap_states(rng, n - n_fig - n_rand, (0.15, 0.35), (2, 7), legal_only=True)])

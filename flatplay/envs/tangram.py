@@ -33,7 +33,7 @@ from flatplay.envs.core import EnvCore
 from flatplay.envs.gym import make_env_class
 from flatplay.envs.params import Checker
 from flatplay.errors import FlatplayError
-from flatplay.figures import augment_figure, figure_names, figure_state
+from flatplay.figures import augment_figure, figure_categories, figure_category, figure_names, figure_state
 
 POSE_DIM = 4
 STATE_DIM = geo.N_PIECES * POSE_DIM + 2
@@ -404,8 +404,8 @@ class TangramCore(EnvCore):
         return figure_state(name, self)
 
     def creation_categories(self, **options: Any) -> list[str]:
-        """The names of the library figures."""
-        return figure_names()
+        """The categories of the library figures (the shipped library: the figure names)."""
+        return figure_categories()
 
     def true_creations(self, rng: np.random.Generator, n: int, split: str = "heldout", *,
                        max_shift: float = 0.05, max_rotation: float = 0.1,
@@ -418,8 +418,9 @@ class TangramCore(EnvCore):
         _check.choice("split", split, ("heldout", "train"))
         names = figure_names()
         _check.check(len(names) > 0, "the figure library is empty")
-        labels = [names[k % len(names)] for k in range(n)]
-        states = np.stack([figure_state(name, self) for name in labels])
+        picked = [names[k % len(names)] for k in range(n)]
+        states = np.stack([figure_state(name, self) for name in picked])
+        labels = [figure_category(name) for name in picked]
         for k in range(len(names), n):
             states[k] = augment_figure(states[k], rng, max_shift, max_rotation)
         return states, labels

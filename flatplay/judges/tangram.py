@@ -29,7 +29,7 @@ import numpy as np
 
 from flatplay.envs import geometry as geo
 from flatplay.errors import ConfigError
-from flatplay.figures import figure_names, figure_poses
+from flatplay.figures import figure_category, figure_names, figure_poses
 from flatplay.judges.base import Judge
 
 FRACTION_BITS = 4  # sub-pixel vertex precision of the rasteriser (1/16 px)
@@ -126,7 +126,9 @@ def library_digest(names: Sequence[str]) -> str:
 
 class SilhouetteJudge(Judge):
     """IoU of a Tangram creation's silhouette with each library figure under the best rigid
-    alignment (see the module docstring). ``categories`` are the figure names; ``scores`` the IoUs.
+    alignment (see the module docstring). ``categories`` are the figures' categories
+    (:func:`flatplay.figures.figure_category`; the shipped library: the figure names); a category's
+    score is the best IoU of its figures (:meth:`figure_scores` gives them one by one).
 
     Options: ``figures`` (names, default the whole library), ``px_per_unit`` (mask resolution,
     pixels per canvas unit; the seven pieces together are 0.25 x 0.25 units), ``angle_step``
@@ -157,7 +159,9 @@ class SilhouetteJudge(Judge):
         for name, value, low in (("max_shift", max_shift, 0), ("refine", refine, 1), ("chunk", chunk, 1)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 _fail(f"{name} must be an integer >= {low}, got {value!r}")
-        self.categories = names
+        self.figures = names
+        self.categories = list(dict.fromkeys(figure_category(n) for n in names))
+        self._figure_category = np.array([self.categories.index(figure_category(n)) for n in names])
         self.px_per_unit, self.angle_step = int(px_per_unit), float(angle_step)
         self.max_shift, self.refine, self.chunk = int(max_shift), int(refine), int(chunk)
         self._build([geo.piece_vertices(figure_poses(n)) for n in names])
@@ -165,7 +169,7 @@ class SilhouetteJudge(Judge):
     def settings(self) -> dict[str, Any]:
         active = [int(i) for i in np.flatnonzero(self.core.active)]
         env = {} if len(active) == geo.N_PIECES else {"pieces": active}
-        return {"figures": list(self.categories), "library": library_digest(self.categories),
+        return {"figures": list(self.figures), "library": library_digest(self.figures),
                 "px_per_unit": self.px_per_unit, "angle_step": self.angle_step,
                 "max_shift": self.max_shift, "refine": self.refine, "env_params": env}
 
@@ -173,13 +177,13 @@ class SilhouetteJudge(Judge):
                               per_figure: int = 20) -> tuple[np.ndarray, list[str]]:
         """Every figure ``per_figure`` times, each turned by a uniform angle, mirrored with
         probability 1/2 and shifted (redrawn until it lies in the canvas): the judge claims to be
-        blind to all three, so it is calibrated on them."""
+        blind to all three, so it is calibrated on them. Labels: the figures' categories."""
         states, labels = [], []
-        for name in self.categories:
+        for name in self.figures:
             base = core.creation_state(name)
             for _ in range(per_figure):
                 states.append(random_placement(core, base, rng))
-                labels.append(name)
+                labels.append(figure_category(name))
         return np.stack(states), labels
 
     def damaged_creations(self, core: Any, states: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -241,11 +245,21 @@ class SilhouetteJudge(Judge):
         return crops, areas
 
     def scores(self, states: np.ndarray) -> np.ndarray:
+        """``[N, C]`` each category's score: the best :meth:`figure_scores` of its figures."""
+        per_figure = self.figure_scores(states)
+        if len(self.figures) == len(self.categories):  # one figure per category, in the same order
+            return per_figure
+        out = np.zeros((len(per_figure), len(self.categories)))
+        for c in range(len(self.categories)):
+            out[:, c] = per_figure[:, self._figure_category == c].max(1)
+        return out
+
+    def figure_scores(self, states: np.ndarray) -> np.ndarray:
         """IoU ``[N, F]`` of each state's silhouette with each figure under the best alignment."""
         states = np.asarray(states, dtype=np.float64)
         vertices = self.core.vertices(states).reshape(-1, geo.N_PIECES, 4, 2)
         shown = self.core.drawn(states).reshape(-1, geo.N_PIECES)
-        out = np.zeros((len(vertices), len(self.categories)))
+        out = np.zeros((len(vertices), len(self.figures)))
         for start in range(0, len(vertices), self.chunk):
             sl = slice(start, start + self.chunk)
             out[sl] = self._score_chunk(vertices[sl], shown[sl])
@@ -253,7 +267,7 @@ class SilhouetteJudge(Judge):
 
     def _score_chunk(self, vertices: np.ndarray, shown: np.ndarray) -> np.ndarray:
         ms, w = self.max_shift, self.size
-        n, n_fig = len(vertices), len(self.categories)
+        n, n_fig = len(vertices), len(self.figures)
         crops, areas = self._state_windows(vertices, shown)
         centred = crops[:, ms:ms + w, ms:ms + w].reshape(n, -1)
         inter = centred @ self.masks.T                                     # [n, V]
