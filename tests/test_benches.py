@@ -29,7 +29,7 @@ def run_bench(script: str, tmp_path: Path, *args: str) -> dict:
 def test_every_bench_script_is_covered_here():
     scripts = {p.name for p in BENCH.glob("*.py")} - {"timing.py"}  # timing.py is the shared timer
     assert scripts == {"render.py", "rair.py", "scorers.py", "plan.py", "gpu.py", "flatnet_regularization.py",
-                       "sweep.py"}
+                       "sweep.py", "judge_templates.py"}
 
 
 def test_render_bench(tmp_path):
@@ -113,6 +113,13 @@ def test_flatnet_regularization_bench(tmp_path):
     out = run_bench("flatnet_regularization.py", tmp_path)
     assert out["epochs"] == 1 and set(out["results"]) == {"lambda=0", "lambda=0.6, R=10000"}
     assert all(0.0 <= r["tp_acc"] <= 1.0 for r in out["results"].values())
+
+
+def test_judge_templates_bench(tmp_path):
+    out = run_bench("judge_templates.py", tmp_path)  # the script itself asserts cache file == build
+    assert out["tiny"] and out["source"] == "digits:train" and out["templates"] == 1438
+    assert [r["path"] for r in out["rows"]] == ["old build", "now, build", "now, cache"]
+    assert all(r["seconds"] > 0 for r in out["rows"]) and 0.0 <= out["old_differing_share"] < 0.05
 
 
 def test_sweep_bench(tmp_path):

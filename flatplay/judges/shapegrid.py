@@ -21,7 +21,9 @@ of that split (drawn at random too, bundled) and the 359 held-out scikit-learn d
 the other (measured, docs/recognizability.md): scikit-learn templates alone recognize about half of
 the registered MNIST digits, MNIST templates alone under half of scikit-learn's. ``"digits:train"``
 (the judge before issue 21), ``"mnist"`` and ``"glyphs"`` (digits from matplotlib's fonts) are
-kept to measure those choices (``python -m flatplay.judges.calibrate --compare``).
+kept to measure those choices (``python -m flatplay.judges.calibrate --compare``). Built templates
+are cached in the user's cache folder (:func:`digit_templates`): the first use on a machine takes
+seconds, later processes read them in a fraction of a second.
 
 Matching, in coordinates normalised for position and size (centroid at 0, RMS radius 1):
 
@@ -39,7 +41,12 @@ Grey values (``color``) are ignored: an object is on or not.
 from __future__ import annotations
 
 import functools
+import hashlib
+import inspect
+import json
 import math
+import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +56,7 @@ import numpy as np
 from flatplay.data.digits import DIGIT_CATEGORIES, load_bundled_digits
 from flatplay.data.glyphs import render_glyphs
 from flatplay.data.splits import split_indices
-from flatplay.errors import ConfigError
+from flatplay.errors import ConfigError, FlatplayError
 from flatplay.judges.base import Judge
 from flatplay.registration import farthest_points
 
@@ -194,31 +201,144 @@ def digit_templates(source: str = "digits+mnist", val_fraction: float = 0.2, spl
                     points: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The templates of ``source`` (:func:`template_images`): ``(distance rasters float32 [g*g, K]``
     (point-major, see :func:`_bilinear`), ``stroke samples [K, points, 2], labels int [K])``, in
-    normalised coordinates. Cached (seconds to build; about 45 MB for the shipped source)."""
+    normalised coordinates. Cached in memory, and on disk in :func:`cache_folder`, one file per
+    :func:`templates_key` (about 230 MB for the shipped source; the :data:`CACHE_FILES` used last
+    are kept): :func:`build_templates` takes seconds, reading the file a fraction of a second. A file
+    that is missing, damaged or not of this key is built and written again, silently."""
     images, labels = template_images(source, val_fraction, split_seed)
+    key = templates_key(images, labels, source, val_fraction, split_seed, points)
+    path = templates_cache_path(source, key)
+    cached = _read_templates(path, key, len(images), points)
+    if cached is None:
+        cached = build_templates(images, points)
+        _write_templates(path, key, *cached)
+    else:
+        try:
+            os.utime(path)  # used now: the last to be pruned
+        except OSError:
+            pass
+    return cached[0], cached[1], np.asarray(labels)
+
+
+def build_templates(images: list[np.ndarray], points: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(distance rasters float32 [g*g, K], stroke samples [K, points, 2])`` of template images
+    (white on black), computed (:func:`digit_templates` without its caches). The rasters are built
+    256 templates at a time and each block is transposed into place (no second copy of the whole
+    array: that transpose was most of a second).
+
+    Deterministic: OpenCV's precise distance transform (AVX2 and AVX-512 code) rounds about 2 % of
+    the distances one float32 ulp differently depending on where its output lies in memory (its
+    address modulo 32 bytes), so the rasters used to differ in those ulps from process to process
+    with the allocator's state; every output here starts on a 64-byte boundary."""
     g = int(round(2 * EXTENT / CELL))
-    rasters = np.empty((len(images), g, g), dtype=np.float32)
+    rasters = np.empty((g * g, len(images)), dtype=np.float32)
+    block = _aligned((256, g, g))  # g * g * 4 bytes a raster: a multiple of 64, so every block[k] is aligned
     norms = []
-    for k, raw in enumerate(images):
-        image = raw.astype(np.float32) / max(float(raw.max()), 1.0)
-        stroke = cv2.resize(image, (TEMPLATE_PX, TEMPLATE_PX), interpolation=cv2.INTER_LINEAR) > 0.5
-        rows, cols = np.nonzero(stroke)
-        px = np.stack([cols, rows], -1).astype(np.float64)
-        centre = px.mean(0)
-        radius = max(float(np.sqrt(((px - centre) ** 2).sum(-1).mean())), 1e-9)
-        # the stroke mask warped into the raster (image px -> normalised -> raster cell), plus every
-        # stroke pixel's centre so that thin strokes survive the warp
-        s = 1.0 / (radius * CELL)
-        warp = np.array([[s, 0.0, (EXTENT - centre[0] / radius) / CELL - 0.5],
-                         [0.0, s, (EXTENT - centre[1] / radius) / CELL - 0.5]])
-        on = cv2.warpAffine(stroke.astype(np.uint8), warp, (g, g), flags=cv2.INTER_NEAREST)
-        norm = (px - centre) / radius
-        idx = np.clip(np.rint((norm + EXTENT) / CELL - 0.5).astype(np.int64), 0, g - 1)
-        on[idx[:, 1], idx[:, 0]] = 1
-        rasters[k] = cv2.distanceTransform(1 - on, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(CELL)
-        norms.append(norm)
-    samples = stroke_samples(norms, points)
-    return np.ascontiguousarray(rasters.reshape(len(images), -1).T), samples, np.asarray(labels)
+    for start in range(0, len(images), len(block)):
+        part = images[start:start + len(block)]
+        for k, raw in enumerate(part):
+            image = raw.astype(np.float32) / max(float(raw.max()), 1.0)
+            stroke = cv2.resize(image, (TEMPLATE_PX, TEMPLATE_PX), interpolation=cv2.INTER_LINEAR) > 0.5
+            rows, cols = np.nonzero(stroke)
+            px = np.stack([cols, rows], -1).astype(np.float64)
+            centre = px.mean(0)
+            radius = max(float(np.sqrt(((px - centre) ** 2).sum(-1).mean())), 1e-9)
+            # the stroke mask warped into the raster (image px -> normalised -> raster cell), plus every
+            # stroke pixel's centre so that thin strokes survive the warp
+            s = 1.0 / (radius * CELL)
+            warp = np.array([[s, 0.0, (EXTENT - centre[0] / radius) / CELL - 0.5],
+                             [0.0, s, (EXTENT - centre[1] / radius) / CELL - 0.5]])
+            on = cv2.warpAffine(stroke.astype(np.uint8), warp, (g, g), flags=cv2.INTER_NEAREST)
+            norm = (px - centre) / radius
+            idx = np.clip(np.rint((norm + EXTENT) / CELL - 0.5).astype(np.int64), 0, g - 1)
+            on[idx[:, 1], idx[:, 0]] = 1
+            cv2.distanceTransform(1 - on, cv2.DIST_L2, cv2.DIST_MASK_PRECISE, dst=block[k])
+            block[k] *= np.float32(CELL)
+            norms.append(norm)
+        rasters[:, start:start + len(part)] = block[:len(part)].reshape(len(part), -1).T
+    return rasters, stroke_samples(norms, points)
+
+
+def _aligned(shape: tuple[int, ...], align: int = 64) -> np.ndarray:
+    """An uninitialised float32 array of ``shape`` whose data starts on an ``align``-byte boundary."""
+    n = math.prod(shape) * 4
+    raw = np.empty(n + align, dtype=np.uint8)
+    start = -raw.ctypes.data % align
+    return raw[start:start + n].view(np.float32).reshape(shape)
+
+
+CACHE_FORMAT = 1  # part of every cache key: raise it when the cached file's layout changes
+CACHE_FILES = 4   # template files kept in the cache folder: the ones used last
+
+
+def cache_folder() -> Path:
+    """flatplay's folder of the user's cache: ``$XDG_CACHE_HOME/flatplay`` (an absolute
+    ``XDG_CACHE_HOME``), else ``~/.cache/flatplay``."""
+    root = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(root) if os.path.isabs(root) else Path.home() / ".cache") / "flatplay"
+
+
+def templates_cache_path(source: str, key: str) -> Path:
+    """The cache file of :func:`digit_templates` for a :func:`templates_key` (named by the source, for
+    people, and the key)."""
+    return cache_folder() / f"chamfer-templates_{re.sub(r'[^A-Za-z0-9+-]', '-', source)}_{key[:16]}.npz"
+
+
+def templates_key(images: list[np.ndarray], labels: np.ndarray, source: str, val_fraction: float,
+                  split_seed: int, points: int) -> str:
+    """SHA-256 (hex) of everything :func:`build_templates` depends on: the template images and
+    labels, the options, this module's source (its constants and the build) and
+    :func:`flatplay.registration.farthest_points`' source, the NumPy and OpenCV versions and the CPU
+    features OpenCV dispatches to."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": CACHE_FORMAT, "source": source, "val_fraction": val_fraction,
+                         "split_seed": split_seed, "points": points, "numpy": np.__version__,
+                         "cv2": cv2.__version__, "cpu": cv2.getCPUFeaturesLine()}, sort_keys=True).encode())
+    h.update(Path(__file__).read_bytes())
+    h.update(inspect.getsource(farthest_points).encode())
+    h.update(np.ascontiguousarray(labels, dtype=np.int64))
+    for image in images:
+        h.update(f"{image.shape}{image.dtype.str}".encode())
+        h.update(np.ascontiguousarray(image))
+    return h.hexdigest()
+
+
+def _read_templates(path: Path, key: str, n: int, points: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(rasters, samples)`` of the cache file written under ``key`` for ``n`` templates, else None:
+    no file, a damaged one (:func:`flatplay.npz.load_npz`; the archive's CRC-32 is checked as it is
+    read), another key, or arrays of other shapes."""
+    from flatplay.npz import load_npz
+
+    g = int(round(2 * EXTENT / CELL))
+    try:
+        data = load_npz(path, ("key", "rasters", "samples"))
+    except FlatplayError:
+        return None
+    rasters, samples = data["rasters"], data["samples"]
+    if (set(data) != {"key", "rasters", "samples"} or data["key"].shape != () or str(data["key"]) != key
+            or rasters.dtype != np.float32 or rasters.shape != (g * g, n) or not rasters.flags.c_contiguous
+            or samples.dtype != np.float64 or samples.shape != (n, points, 2)):
+        return None
+    return rasters, samples
+
+
+def _write_templates(path: Path, key: str, rasters: np.ndarray, samples: np.ndarray) -> None:
+    """Store :func:`digit_templates`' cache file atomically (:func:`flatplay.atomic.atomic_path`),
+    first removing what interrupted writes left in the folder, then all but the :data:`CACHE_FILES`
+    template files used last; skipped when the folder is busy (another process writes it),
+    unwritable or full: the templates are in memory anyway."""
+    from flatplay.atomic import atomic_path, folder_lock, remove_temps
+
+    try:
+        with folder_lock(path.parent):
+            remove_temps(path.parent)
+            with atomic_path(path) as tmp, open(tmp, "wb") as f:
+                np.savez(f, key=np.array(key), rasters=rasters, samples=samples)
+            others = [p for p in path.parent.glob("chamfer-templates_*.npz") if p != path]
+            for old in sorted(others, key=lambda p: p.stat().st_mtime_ns, reverse=True)[CACHE_FILES - 1:]:
+                old.unlink()
+    except (OSError, FlatplayError):
+        pass
 
 
 def stroke_samples(norms: list[np.ndarray], points: int) -> np.ndarray:
