@@ -417,3 +417,18 @@ def test_kilogram_figures_script_converts_svgs_and_keeps_what_people_agree_on(tm
                              capture_output=True, text=True, cwd=cwd)
         assert bad.returncode == 2 and word in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
         assert not (tmp_path / "x.json").exists()
+
+
+def test_a_library_without_the_square_still_starts_from_the_assembled_square(tmp_path, monkeypatch):
+    """The env's initial layout is the shipped assembled square whatever library is in use."""
+    from flatplay import figures as F
+
+    square = F.figure_state("square")
+    data = json.loads(F.FIGURES_FILE.read_text())
+    del data["figures"]["square"]
+    (tmp_path / "nosquare.json").write_text(json.dumps(data))
+    monkeypatch.setenv(F.FIGURES_ENV, str(tmp_path / "nosquare.json"))
+    assert "square" not in F.figure_names()
+    core = TangramCore()
+    assert np.array_equal(core._initial_layout()[:28], square[:28])
+    assert_legal(core, core.reset(np.random.default_rng(0), 4))

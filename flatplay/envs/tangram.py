@@ -33,7 +33,8 @@ from flatplay.envs.core import EnvCore
 from flatplay.envs.gym import make_env_class
 from flatplay.envs.params import Checker
 from flatplay.errors import FlatplayError
-from flatplay.figures import augment_figure, figure_categories, figure_category, figure_names, figure_state
+from flatplay.figures import (FIGURES_FILE, augment_figure, figure_categories, figure_category, figure_names,
+                              figure_state, read_library)
 
 POSE_DIM = 4
 STATE_DIM = geo.N_PIECES * POSE_DIM + 2
@@ -174,7 +175,11 @@ class TangramCore(EnvCore):
             state[:len(prm.initial_state)] = prm.initial_state
             self._check_layout(state, "initial_state")
             return state
-        return figure_state(prm.initial_figure or "square").copy()
+        if prm.initial_figure is None:  # the assembled square, whichever library is in use
+            state = np.zeros(STATE_DIM)
+            state[:28] = np.reshape(read_library(FIGURES_FILE)["square"]["poses"], -1)
+            return state
+        return figure_state(prm.initial_figure).copy()
 
     def _check_layout(self, state: np.ndarray, name: str) -> None:
         poses = state[:-2].reshape(7, POSE_DIM)
