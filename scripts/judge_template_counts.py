@@ -13,6 +13,7 @@ they are.
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -43,8 +44,9 @@ def measure(mnist: str, count: int, k: int) -> dict:
     from flatplay.envs import make_core
     from flatplay.judges.calibrate import calibrate
 
-    shipped = sg.MNIST_TEMPLATES
+    shipped, cache = sg.MNIST_TEMPLATES, os.environ.get("XDG_CACHE_HOME")
     with tempfile.TemporaryDirectory() as tmp:
+        os.environ["XDG_CACHE_HOME"] = tmp  # an empty template cache: build_cpu_s is the build (and its write)
         path = Path(tmp) / "templates.npz"
         sg.make_mnist_templates(mnist, path, per_digit=count)
         sg.MNIST_TEMPLATES = path
@@ -61,6 +63,10 @@ def measure(mnist: str, count: int, k: int) -> dict:
             match = (time.process_time() - start) / len(states) * 1000
             return {**calibrate(judge, checks=False), "build_cpu_s": build, "match_ms": match}
         finally:
+            if cache is None:
+                os.environ.pop("XDG_CACHE_HOME", None)
+            else:
+                os.environ["XDG_CACHE_HOME"] = cache
             sg.MNIST_TEMPLATES = shipped
             sg.mnist_judge_data.cache_clear()
             sg.digit_templates.cache_clear()
