@@ -11,6 +11,7 @@ import yaml
 
 from flatplay.cli import main as flatplay_main
 from flatplay.envs import make_core
+from flatplay.errors import ConfigError
 from flatplay.figures import figure_names, figure_state
 from flatplay.judges import judge, judge_for, summary_verdict
 from flatplay.judges.base import Verdicts, youden_threshold
@@ -284,3 +285,34 @@ def test_bundled_digits_are_scikit_learns_load_digits():
     assert images.dtype == np.uint8 and images.shape == (1797, 8, 8) and labels.dtype == np.int64
     np.testing.assert_array_equal(images, np.round(bunch.images * (255.0 / 16.0)).astype(np.uint8))
     np.testing.assert_array_equal(labels, bunch.target)
+
+
+def test_a_calibration_file_named_by_the_variable_is_consulted_first(tmp_path, monkeypatch):
+    """FLATPLAY_CALIBRATION: a configuration nobody shipped (three pieces) takes its threshold from the
+    file instead of calibrating in memory; the shipped entries still come from the shipped file; a
+    missing or broken file is one ConfigError line."""
+    import flatplay.judges as J
+    from flatplay.judges.calibrate import CALIBRATION_ENV, calibrate
+
+    core = make_core("tangram", pieces=[0, 1, 2])
+    judge = J.judge_class("tangram")(core)
+    entry = {**calibrate(judge, n_random=50, checks=False), "threshold": 0.4321}
+    path = tmp_path / "calibration.json"
+    path.write_text(json.dumps({"entries": [entry]}))
+    monkeypatch.setenv(CALIBRATION_ENV, str(path))
+    J._cached.cache_clear()
+    try:
+        found = J.judge_for(core)
+        assert found.calibration["stored"] and found.threshold == 0.4321
+        shipped = J.judge_for(make_core("tangram"))
+        assert shipped.calibration["stored"] and stored_entry(shipped.key()) is not None
+        for bad in (tmp_path / "missing.json", tmp_path / "broken.json"):
+            (tmp_path / "broken.json").write_text("{not json")
+            monkeypatch.setenv(CALIBRATION_ENV, str(bad))
+            J._cached.cache_clear()
+            with pytest.raises(ConfigError, match="calibration file") as e:
+                J.judge_for(core)
+            assert len(str(e.value).splitlines()) == 1
+    finally:
+        monkeypatch.delenv(CALIBRATION_ENV)
+        J._cached.cache_clear()

@@ -57,8 +57,9 @@ def judge_class(env: str) -> type[Judge] | None:
 def judge_for(core: Any) -> Judge | None:
     """The calibrated judge of ``core``'s env, or None where the env has no judge.
 
-    Its threshold comes from the stored calibration (``flatplay/judges/calibration.json``) of the
-    judge's configuration; a configuration nobody stored (another grid size, a subset of pieces) is
+    Its threshold comes from the stored calibration of the judge's configuration (the file
+    ``$FLATPLAY_CALIBRATION`` names, if set, then ``flatplay/judges/calibration.json``); a
+    configuration nobody stored (another grid size, a subset of pieces) is
     calibrated now, in memory, the same way without the robustness checks (ShapeGridWorld: about
     30 s with its 7,438 templates; Tangram: a few; ``judge.calibration["stored"]`` says which).
     Judges are cached per env and parameters.

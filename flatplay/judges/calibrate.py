@@ -18,12 +18,15 @@ one piece moved away).
 ``python -m flatplay.judges.calibrate`` calibrates the shipped configurations (the default
 ShapeGridWorld grid, the default Tangram) and writes ``flatplay/judges/calibration.json``;
 :func:`flatplay.judges.judge_for` reads it, and calibrates in memory a configuration it lacks.
+With ``--out FILE`` (e.g. for a ``$FLATPLAY_FIGURES`` library) the entries go to FILE instead, and
+``FLATPLAY_CALIBRATION=FILE`` makes every judge consult FILE first.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +34,15 @@ import numpy as np
 
 from flatplay import atomic
 from flatplay.envs import make_core
+from flatplay.errors import ConfigError, check
 from flatplay.judges.base import Judge, youden_threshold
 from flatplay.judges.shapegrid import ChamferJudge
 
 CALIBRATION_FILE = Path(__file__).parent / "calibration.json"
+#: Another calibration file (one ``--out`` wrote) that :func:`stored_entry` consults first: the
+#: judges of a configuration nobody shipped (e.g. a ``$FLATPLAY_FIGURES`` library) then skip the
+#: in-memory calibration.
+CALIBRATION_ENV = "FLATPLAY_CALIBRATION"
 N_RANDOM = 1000
 SEED = 0
 
@@ -102,12 +110,28 @@ def load_entries(path: Path = CALIBRATION_FILE) -> list[dict[str, Any]]:
     return list(json.loads(path.read_text(encoding="utf-8")).get("entries", []))
 
 
-def stored_entry(key: dict[str, Any], path: Path = CALIBRATION_FILE) -> dict[str, Any] | None:
-    """The stored entry whose key equals ``key`` exactly, or None."""
+def stored_entry(key: dict[str, Any], path: Path | None = None) -> dict[str, Any] | None:
+    """The stored entry whose key equals ``key`` exactly, or None: in ``path``, or (default) in the
+    file ``$FLATPLAY_CALIBRATION`` names, if set, and then in the shipped file. A named file that
+    cannot be read is one ConfigError line."""
     wanted = json.dumps(key, sort_keys=True)
-    for entry in load_entries(path):
-        if json.dumps(entry.get("key"), sort_keys=True) == wanted:
-            return entry
+    extra = os.environ.get(CALIBRATION_ENV)
+    if path is not None:
+        paths = [Path(path)]
+    else:
+        paths = [CALIBRATION_FILE]
+        if extra:
+            check(Path(extra).is_file(), f"{CALIBRATION_ENV}={extra}: no such calibration file "
+                                         "(python -m flatplay.judges.calibrate --out FILE writes one)")
+            paths.insert(0, Path(extra))
+    for source in paths:
+        try:
+            entries = load_entries(source)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise ConfigError(f"cannot read the calibration file {source}: {e}") from None
+        for entry in entries:
+            if isinstance(entry, dict) and json.dumps(entry.get("key"), sort_keys=True) == wanted:
+                return entry
     return None
 
 
@@ -152,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="also measure (not store) the ShapeGridWorld judge with each single template source "
                              "(scikit-learn's digits alone, MNIST alone), validated on both held-out sets")
     parser.add_argument("--only", choices=["shapegrid", "tangram"],
-                        help="calibrate this env's judge only; the other stored entries are kept as they are")
+                        help="calibrate this env's judge only; the other entries are kept as --out (or else "
+                             "the stored calibration) has them")
     args = parser.parse_args(argv)
     if args.glyphs:
         entry = calibrate(ChamferJudge(make_core("shapegrid"), templates="glyphs"), seed=args.seed,
@@ -166,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     entries = []
     for judge in shipped_judges():
         if args.only and judge.core.name != args.only:
-            kept = stored_entry(judge.key(), Path(args.out))
+            kept = stored_entry(judge.key(), Path(args.out)) or stored_entry(judge.key())
             if kept is not None:
                 entries.append(kept)
                 continue
