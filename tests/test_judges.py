@@ -316,3 +316,17 @@ def test_a_calibration_file_named_by_the_variable_is_consulted_first(tmp_path, m
     finally:
         monkeypatch.delenv(CALIBRATION_ENV)
         J._cached.cache_clear()
+
+
+def test_calibrate_only_one_env_keeps_the_other_stored_entry(tmp_path, capsys):
+    """``calibrate --only tangram --out NEW``: the ShapeGridWorld entry comes from the stored
+    calibration (NEW has none yet), not from a fresh calibration of its 7,438 templates."""
+    from flatplay.judges.calibrate import load_entries, main as calibrate_main
+
+    out = tmp_path / "cal.json"
+    assert calibrate_main(["--only", "tangram", "--out", str(out), "--n-random", "50"]) == 0
+    entries = {e["key"]["env"]: e for e in load_entries(out)}
+    shipped = stored_entry(judge_for(make_core("shapegrid")).key())
+    assert entries["shapegrid"] == shipped
+    assert entries["tangram"]["key"] == judge_for(make_core("tangram")).key() and entries["tangram"]["random"]["n"] == 50
+    assert "shapegrid" not in capsys.readouterr().out  # only the Tangram judge was calibrated
