@@ -82,7 +82,8 @@ def main(argv: list[str] | None = None) -> None:
         times = {"old build": best_time(lambda: old_build(source), repeats, warmup=False),
                  "now, build": best_time(new_build, repeats, warmup=False),
                  "now, cache": best_time(cached, repeats, warmup=False)}
-        size = sg.templates_cache_path(source, 0.2, 0, 32).stat().st_size
+        images, labels = sg.template_images(source)
+        size = sg.templates_cache_path(source, sg.templates_key(images, labels, source, 0.2, 0, 32)).stat().st_size
     rows = [{"path": k, "seconds": v, "old_build_over_this": times["old build"] / v} for k, v in times.items()]
     print(f"{source}: {len(new[2])} templates, cache file {size / 1e6:.0f} MB; the old build's rasters differ "
           f"from the build now in {ulps.mean():.2%} of their values, by at most {ulp_gap} float32 ulps")
